@@ -1,0 +1,125 @@
+"""Vehicle and motor parameters (paper Table I) and the throttle-to-force map.
+
+The paper does not give the throttle -> rear-force map. We model one electric
+motor driving the rear axle through a fixed gear and an open differential:
+
+    T_avail(w) = min(T_peak, P_peak / |w|)           (torque / power limit)
+    T_avail = 0 above the motor's maximum speed
+    T_motor = tau / 100 * T_avail                      (tau in %, tau < 0 regenerates)
+    F_xr    = T_motor * gear / wheel_radius           (total rear-axle force)
+
+The MuJoCo plant applies T_motor with w the measured motor speed; the
+single-track model, which has no wheel speeds, uses the free-rolling estimate
+w = V * gear / wheel_radius. Values are those of a mid-size RWD electric
+sedan (peak 400 N m, 250 kW, gear 9.0, r_w = 0.33 m): full throttle asks for
+10.9 kN at the rear axle, more than mu * F_z,r = 9.3 kN, so flooring the pedal
+in a corner saturates the rear tyres (power oversteer, the premise of the paper).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import casadi as ca
+
+from controller.validation import check_fields, require
+
+GRAVITY_MPS2 = 9.81
+
+
+@dataclasses.dataclass(frozen=True)
+class MotorParams:
+    """Electric motor + single-speed gear, shared by the NMPC model and the MuJoCo plant.
+
+    | field | unit | meaning |
+    | --- | --- | --- |
+    | peak_torque_nm | N m | motor torque limit (both directions) |
+    | peak_power_w | W | motor power limit |
+    | max_speed_radps | rad/s | motor speed above which no torque is produced |
+    | gear_ratio | - | motor speed / wheel speed |
+    | wheel_radius_m | m | rolling radius of the rear wheels |
+    """
+
+    peak_torque_nm: float = 400.0
+    peak_power_w: float = 250e3
+    max_speed_radps: float = 1675.0  # 16 000 rpm
+    gear_ratio: float = 9.0
+    wheel_radius_m: float = 0.33
+
+    def __post_init__(self) -> None:
+        check_fields(self)
+        for f in dataclasses.fields(self):
+            require(getattr(self, f.name) > 0, self, f.name, "must be > 0")
+
+    @property
+    def peak_wheel_force_n(self) -> float:
+        return self.peak_torque_nm * self.gear_ratio / self.wheel_radius_m
+
+    def motor_torque_nm(self, throttle_pct, motor_speed_radps):
+        """Motor torque for a throttle in % (works on floats and CasADi symbols)."""
+        w = ca.fabs(motor_speed_radps)
+        # fmax keeps the power limit finite at standstill
+        available = ca.fmin(self.peak_torque_nm, self.peak_power_w / ca.fmax(w, 1e-3))
+        available = ca.if_else(w > self.max_speed_radps, 0.0, available)
+        return throttle_pct / 100.0 * available
+
+    def rear_force_n(self, throttle_pct, speed_mps):
+        """Rear-axle force of the single-track model (free-rolling motor-speed estimate)."""
+        w = speed_mps * self.gear_ratio / self.wheel_radius_m
+        return self.motor_torque_nm(throttle_pct, w) * self.gear_ratio / self.wheel_radius_m
+
+    def throttle_for_force(self, force_n: float, speed_mps: float) -> float:
+        """Inverse of rear_force_n at a given speed (throttle in %, may exceed +/-100)."""
+        unit = float(self.rear_force_n(100.0, speed_mps))
+        if unit == 0.0:
+            return math.copysign(math.inf, force_n) if force_n else 0.0
+        return 100.0 * force_n / unit
+
+
+@dataclasses.dataclass(frozen=True)
+class VehicleParams:
+    """Single-track vehicle parameters, defaults from the paper's Table I.
+
+    | field | unit | meaning |
+    | --- | --- | --- |
+    | mass_kg | kg | whole-vehicle mass m |
+    | yaw_inertia_kgm2 | kg m^2 | yaw moment of inertia I_zz |
+    | cog_to_front_axle_m | m | a |
+    | cog_to_rear_axle_m | m | b |
+    | front_cornering_stiffness_npr | N/rad | axle cornering stiffness C_af |
+    | rear_cornering_stiffness_npr | N/rad | axle cornering stiffness C_ar |
+    | friction_coefficient | - | tyre-road mu |
+    | steering_ratio | - | kappa_delta, road-wheel angle / steering-wheel angle |
+    | gravity_mps2 | m/s^2 | g |
+    """
+
+    mass_kg: float = 1937.0
+    yaw_inertia_kgm2: float = 1287.0
+    cog_to_front_axle_m: float = 1.347
+    cog_to_rear_axle_m: float = 1.393
+    front_cornering_stiffness_npr: float = 132e3
+    rear_cornering_stiffness_npr: float = 158e3
+    friction_coefficient: float = 1.0
+    steering_ratio: float = 0.048
+    gravity_mps2: float = GRAVITY_MPS2
+    motor: MotorParams = dataclasses.field(default_factory=MotorParams)
+
+    def __post_init__(self) -> None:
+        check_fields(self)
+        for f in dataclasses.fields(self):
+            if f.name != "motor":
+                require(getattr(self, f.name) > 0, self, f.name, "must be > 0")
+        require(isinstance(self.motor, MotorParams), self, "motor", "must be MotorParams")
+
+    @property
+    def wheelbase_m(self) -> float:
+        return self.cog_to_front_axle_m + self.cog_to_rear_axle_m
+
+    @property
+    def static_front_axle_load_n(self) -> float:
+        return self.mass_kg * self.gravity_mps2 * self.cog_to_rear_axle_m / self.wheelbase_m
+
+    @property
+    def static_rear_axle_load_n(self) -> float:
+        return self.mass_kg * self.gravity_mps2 * self.cog_to_front_axle_m / self.wheelbase_m

@@ -1,0 +1,46 @@
+"""The `drift-testbed` command line.
+
+Each subcommand lives in drift_testbed/commands/<name>.py and exposes
+register(subparsers). Bad input (ConfigError, StateError) ends with one line on
+stderr and exit code 2, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from controller.errors import ConfigError, StateError
+
+COMMAND_MODULES = [
+    "list",
+    "run",
+    "equilibrium",
+    "bench",
+]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="drift-testbed",
+        description="NMPC-assisted drifting testbed (single-track NMPC on a MuJoCo RWD car).",
+    )
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for name in COMMAND_MODULES:
+        importlib.import_module(f"drift_testbed.commands.{name}").register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except (ConfigError, StateError) as exc:
+        print(f"drift-testbed {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

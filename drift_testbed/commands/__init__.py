@@ -1,0 +1,1 @@
+"""One module per `drift-testbed` subcommand; each defines register(subparsers)."""
