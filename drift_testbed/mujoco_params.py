@@ -1,0 +1,109 @@
+"""Settings of the MuJoCo plant: compile-time model variants plus wrapper-level effects."""
+
+from __future__ import annotations
+
+import dataclasses
+
+from controller.validation import check_fields, require
+
+
+@dataclasses.dataclass(frozen=True)
+class MujocoPlantParams:
+    """Overrides for a MuJoCo plant (defaults = the nominal car of models/mjcf/<name>).
+
+    Compile-time (applied with MjSpec, see drift_testbed.mjcf_variants):
+
+    | field | unit | meaning |
+    | --- | --- | --- |
+    | friction_scale | - | multiplies every tyre's mu (nominal 1.0) |
+    | front_friction_scale, rear_friction_scale | - | extra factor per axle |
+    | mass_scale | - | multiplies every body mass and inertia (CoG unchanged) |
+    | yaw_inertia_scale | - | whole-vehicle I_zz factor (the chassis absorbs it) |
+    | cog_shift_m | m | whole-vehicle CoG moved forward (+) / rearward (-) |
+    | cog_height_m | m | whole-vehicle CoG height at static ride height (None = model's) |
+    | steering_bandwidth_hz | Hz | corner frequency of the steering-actuator filter |
+
+    Wrapper-level (drift_testbed.mujoco_plant):
+
+    | field | unit | meaning |
+    | --- | --- | --- |
+    | motor_torque_scale | - | multiplies the MotorParams throttle -> torque map |
+    | steering_rate_limit_radps | rad/s | road-wheel angle rate limit of the steer-by-wire |
+    | steering_delay_s | s | pure delay of the steering command (0 = none) |
+    | drag_area_m2 | m^2 | aerodynamic C_d A at the CoG (0 = no drag) |
+    | air_density_kgpm3 | kg/m^3 | for the drag force |
+    | noise_speed_mps, noise_sideslip_rad, noise_yaw_rate_radps | as named | std of white
+      noise added by measure() |
+    | latency_s | s | age of the samples returned by measure() |
+    | seed | - | noise seed (same seed, same trajectory) |
+    """
+
+    friction_scale: float = 1.0
+    front_friction_scale: float = 1.0
+    rear_friction_scale: float = 1.0
+    mass_scale: float = 1.0
+    yaw_inertia_scale: float = 1.0
+    cog_shift_m: float = 0.0
+    cog_height_m: float | None = None
+    steering_bandwidth_hz: float = 10.0
+    motor_torque_scale: float = 1.0
+    # 2 rad/s road wheel (~2400 deg/s at the steering wheel) is a fast steer-by-wire
+    # rack, like Stanford MARTY's; it only binds if the controller asks for more.
+    steering_rate_limit_radps: float = 2.0
+    steering_delay_s: float = 0.0
+    drag_area_m2: float = 0.5
+    air_density_kgpm3: float = 1.2
+    noise_speed_mps: float = 0.0
+    noise_sideslip_rad: float = 0.0
+    noise_yaw_rate_radps: float = 0.0
+    latency_s: float = 0.0
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        check_fields(self)
+        for name in (
+            "friction_scale",
+            "front_friction_scale",
+            "rear_friction_scale",
+            "mass_scale",
+            "yaw_inertia_scale",
+            "steering_bandwidth_hz",
+            "steering_rate_limit_radps",
+            "air_density_kgpm3",
+        ):
+            require(getattr(self, name) > 0, self, name, "must be > 0")
+        for name in ("friction_scale", "front_friction_scale", "rear_friction_scale"):
+            require(getattr(self, name) <= 3.0, self, name, "must be <= 3")
+        require(0.2 <= self.mass_scale <= 5.0, self, "mass_scale", "must be in [0.2, 5]")
+        require(abs(self.cog_shift_m) <= 0.5, self, "cog_shift_m", "must be within +/- 0.5 m")
+        if self.cog_height_m is not None:
+            require(
+                isinstance(self.cog_height_m, int | float)
+                and not isinstance(self.cog_height_m, bool),
+                self,
+                "cog_height_m",
+                f"expected a number or None, got {self.cog_height_m!r}",
+            )
+            object.__setattr__(self, "cog_height_m", float(self.cog_height_m))
+            require(
+                0.2 <= self.cog_height_m <= 1.2, self, "cog_height_m", "must be in [0.2, 1.2] m"
+            )
+        require(self.motor_torque_scale >= 0, self, "motor_torque_scale", "must be >= 0")
+        require(
+            self.steering_bandwidth_hz <= 100.0,
+            self,
+            "steering_bandwidth_hz",
+            "must be <= 100 Hz (the filter is integrated at 1 kHz)",
+        )
+        for name in (
+            "steering_delay_s",
+            "drag_area_m2",
+            "noise_speed_mps",
+            "noise_sideslip_rad",
+            "noise_yaw_rate_radps",
+            "latency_s",
+        ):
+            require(getattr(self, name) >= 0, self, name, "must be >= 0")
+        require(self.steering_delay_s <= 1.0, self, "steering_delay_s", "must be <= 1 s")
+        require(self.latency_s <= 1.0, self, "latency_s", "must be <= 1 s")
+        require(self.seed >= 0, self, "seed", "must be >= 0")

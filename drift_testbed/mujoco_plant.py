@@ -1,0 +1,399 @@
+"""The high-fidelity plant: an MJCF rear-wheel-drive car stepped by MuJoCo at 1 kHz.
+
+What the wrapper adds on top of the MJCF model (models/mjcf/<name>/README.md):
+- steer-by-wire: the road-wheel command is delayed (optional), rate limited, then
+  split into left/right angles by Ackermann geometry and sent to the two steering
+  position servos (whose first-order filter sets the bandwidth);
+- drive-by-wire: each step the motor torque is MotorParams.motor_torque_nm(throttle,
+  measured motor speed) x motor_torque_scale, the same map as the controller's;
+- aerodynamic drag at the CoG;
+- measure() with optional latency and white noise (seeded, so deterministic).
+
+The accessors read the current MuJoCo state (qpos/qvel), not the MJCF sensors: those
+are evaluated before the integration of the last step, i.e. 1 ms old.
+"""
+
+from __future__ import annotations
+
+import collections
+import dataclasses
+import math
+import time
+
+import casadi as ca
+import mujoco
+import numpy as np
+
+from controller.errors import ConfigError, StateError
+from controller.vehicle import MotorParams, VehicleParams
+from drift_testbed.mjcf_variants import CHASSIS, CORNERS, FRONT, REAR, build_model
+from drift_testbed.mujoco_params import MujocoPlantParams
+from drift_testbed.plant_api import PlanarState, Plant
+
+SETTLE_S = 1.0
+_WARNING_NAMES = {
+    int(value): name.removeprefix("mjWARN_").lower()
+    for name, value in mujoco.mjtWarning.__members__.items()
+    if name.startswith("mjWARN_")
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class WheelSlips:
+    """Per-wheel slips, arrays ordered fl, fr, rl, rr.
+
+    | field | unit | meaning |
+    | --- | --- | --- |
+    | longitudinal | - | (omega r_e - v_x) / max(abs(v_x), 0.5 m/s), wheel frame |
+    | slip_angle_rad | rad | -atan2(v_y, abs(v_x)) at the hub, wheel frame (> 0 pushes left) |
+    | normal_load_n | N | tyre contact normal force (0 if airborne) |
+    """
+
+    longitudinal: np.ndarray
+    slip_angle_rad: np.ndarray
+    normal_load_n: np.ndarray
+
+
+def _quat_yaw(yaw: float) -> np.ndarray:
+    return np.array([math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)])
+
+
+def _quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    out = np.zeros(4)
+    mujoco.mju_mulQuat(out, a, b)
+    return out
+
+
+def _quat_mat(q: np.ndarray) -> np.ndarray:
+    out = np.zeros(9)
+    mujoco.mju_quat2Mat(out, q)
+    return out.reshape(3, 3)
+
+
+class MujocoPlant(Plant):
+    """MuJoCo car loaded by model name (a folder of models/mjcf with a scene.xml)."""
+
+    def __init__(
+        self,
+        model_name: str = "rwd_car",
+        params: MujocoPlantParams | None = None,
+        motor: MotorParams | None = None,
+        vehicle: VehicleParams | None = None,
+    ) -> None:
+        self.params = MujocoPlantParams() if params is None else params
+        if not isinstance(self.params, MujocoPlantParams):
+            raise ConfigError(f"MujocoPlant: params must be MujocoPlantParams, got {params!r}")
+        self.vehicle = VehicleParams() if vehicle is None else vehicle
+        self.motor = self.vehicle.motor if motor is None else motor
+        self.name = f"mujoco:{model_name}"
+        self.model_name = model_name
+        self.model = build_model(model_name, self.params)
+        self.data = mujoco.MjData(self.model)
+        self.timestep_s = float(self.model.opt.timestep)
+        m = self.model
+        if abs(self.timestep_s - 1e-3) > 1e-12:
+            raise ConfigError(f"{model_name}: timestep must be 0.001 s, got {self.timestep_s}")
+
+        self._chassis = m.body(CHASSIS).id
+        self._cog_local = np.array(m.site("cog").pos)
+        self._steer_act = [m.actuator(f"{c}_steer").id for c in FRONT]
+        self._steer_qpos = [m.jnt_qposadr[m.joint(f"{c}_steer").id] for c in FRONT]
+        self._steer_act_state = [m.actuator_actadr[i] for i in self._steer_act]
+        self._motor_act = m.actuator("motor").id
+        self._gear = float(m.actuator_gear[self._motor_act, 0])
+        self._spin_dof = [m.jnt_dofadr[m.joint(f"{c}_spin").id] for c in CORNERS]
+        self._susp_qpos = [m.jnt_qposadr[m.joint(f"{c}_suspension").id] for c in CORNERS]
+        self._hub_site = [m.site(f"{c}_hub").id for c in CORNERS]
+        self._pair_geom = {m.geom(f"{c}_tyre").id: k for k, c in enumerate(CORNERS)}
+        up = {c: np.array(m.body_pos[m.body(f"{c}_upright").id]) for c in CORNERS}
+        self.wheelbase_m = float(
+            np.mean([up[c][0] for c in FRONT]) - np.mean([up[c][0] for c in REAR])
+        )
+        self.track_width_m = float(up["fl"][1] - up["fr"][1])
+        self.wheel_radius_m = float(m.geom_size[m.geom("rl_tyre").id, 0])
+        self._steer_limit = float(m.actuator_ctrlrange[self._steer_act[0], 1])
+
+        # The throttle map itself, as a compiled CasADi function called through a
+        # buffer: the same expression as the controller's, ~1 us per evaluation.
+        th, w = ca.SX.sym("throttle"), ca.SX.sym("speed")
+        self._torque_fn = ca.Function("motor_torque", [th, w], [self.motor.motor_torque_nm(th, w)])
+        self._torque_buf, self._torque_eval = self._torque_fn.buffer()
+        self._torque_in = np.zeros(2)
+        self._torque_out = np.zeros(1)
+        self._torque_buf.set_arg(0, memoryview(self._torque_in[0:1]))
+        self._torque_buf.set_arg(1, memoryview(self._torque_in[1:2]))
+        self._torque_buf.set_res(0, memoryview(self._torque_out))
+
+        self._drag_k = 0.5 * self.params.air_density_kgpm3 * self.params.drag_area_m2
+        self._delay_steps = int(round(self.params.steering_delay_s / self.timestep_s))
+        self._latency_steps = int(round(self.params.latency_s / self.timestep_s))
+        self._noise_std = np.array(
+            [
+                self.params.noise_speed_mps,
+                self.params.noise_sideslip_rad,
+                self.params.noise_yaw_rate_radps,
+            ]
+        )
+        self._settle()
+        self.reset(PlanarState(speed_mps=0.0))
+
+    # --- set-up -----------------------------------------------------------------
+    def _settle(self) -> None:
+        """Let the car come to rest once; reset() reuses the settled suspension pose."""
+        m, d = self.model, self.data
+        mujoco.mj_resetDataKeyframe(m, d, m.key("home").id)
+        mujoco.mj_step(m, d, nstep=int(SETTLE_S / self.timestep_s))
+        self._check("settling at rest")
+        self._settled_z = float(d.qpos[2])
+        self._settled_tilt = np.array(d.qpos[3:7])
+        self._settled_susp = np.array([d.qpos[i] for i in self._susp_qpos])
+        # Rolling radius = hub height over the road when loaded (tyre deflection ~1 mm).
+        wheel_z = [d.xpos[m.body(f"{c}_wheel").id][2] for c in CORNERS]
+        self.rolling_radius_m = np.array(wheel_z)
+        self._settled_loads = self._normal_loads()
+        self._settled_cog_z = float(d.site("cog").xpos[2])
+
+    # --- Plant interface --------------------------------------------------------
+    def reset(self, state: PlanarState) -> None:
+        m, d = self.model, self.data
+        values = [getattr(state, f.name) for f in dataclasses.fields(state)]
+        if not all(isinstance(v, int | float) and math.isfinite(v) for v in values):
+            raise StateError(f"MujocoPlant.reset: non-finite or non-numeric state {state}")
+        mujoco.mj_resetData(m, d)
+        yaw = state.heading_rad
+        quat = _quat_mul(_quat_yaw(yaw), self._settled_tilt)
+        rot = _quat_mat(quat)
+        cog_offset = rot @ self._cog_local
+        d.qpos[0:3] = [state.x_m - cog_offset[0], state.y_m - cog_offset[1], self._settled_z]
+        d.qpos[3:7] = quat
+        for adr, q in zip(self._susp_qpos, self._settled_susp, strict=True):
+            d.qpos[adr] = q
+        delta = float(np.clip(state.road_wheel_angle_rad, -self._steer_limit, self._steer_limit))
+        angles = self._ackermann(delta)
+        for k in range(2):
+            d.qpos[self._steer_qpos[k]] = angles[k]
+            d.act[self._steer_act_state[k]] = angles[k]
+            d.ctrl[self._steer_act[k]] = angles[k]
+
+        v_cog = np.array(
+            [
+                state.speed_mps * math.cos(state.sideslip_rad + yaw),
+                state.speed_mps * math.sin(state.sideslip_rad + yaw),
+                0.0,
+            ]
+        )
+        omega_world = np.array([0.0, 0.0, state.yaw_rate_radps])
+        d.qvel[0:3] = v_cog - np.cross(omega_world, cog_offset)
+        d.qvel[3:6] = rot.T @ omega_world  # free-joint angular velocity is body-local
+        mujoco.mj_kinematics(m, d)
+        cog_world = d.qpos[0:3] + cog_offset
+        for k, c in enumerate(CORNERS):
+            hub = d.site_xpos[self._hub_site[k]]
+            v_hub = v_cog + np.cross(omega_world, hub - cog_world)
+            wheel_yaw = yaw + (angles[k] if c in FRONT else 0.0)
+            v_long = v_hub[0] * math.cos(wheel_yaw) + v_hub[1] * math.sin(wheel_yaw)
+            d.qvel[self._spin_dof[k]] = v_long / self.rolling_radius_m[k]
+        mujoco.mj_forward(m, d)
+
+        self._throttle = 0.0
+        self._steer_cmd = delta
+        self._steer_rl = delta
+        self._delay = collections.deque([delta] * self._delay_steps)
+        self._torque = 0.0
+        self._warnings = self._warning_count()
+        self._rng = np.random.default_rng(self.params.seed)
+        self._history = collections.deque(maxlen=self._latency_steps + 1)
+        if self._latency_steps:
+            self._history.extend([self._truth()] * (self._latency_steps + 1))
+        self._check("reset")
+
+    def apply(self, road_wheel_angle_rad: float, throttle_pct: float) -> None:
+        delta, tau = float(road_wheel_angle_rad), float(throttle_pct)
+        if not (math.isfinite(delta) and math.isfinite(tau)):
+            raise StateError(f"MujocoPlant.apply: non-finite command delta={delta}, throttle={tau}")
+        self._steer_cmd = min(max(delta, -self._steer_limit), self._steer_limit)
+        self._throttle = min(max(tau, -100.0), 100.0)
+
+    def step(self, n: int = 1) -> None:
+        m, d = self.model, self.data
+        dt = self.timestep_s
+        max_rate_step = self.params.steering_rate_limit_radps * dt
+        scale = self.params.motor_torque_scale
+        chassis, motor = self._chassis, self._motor_act
+        qvel, ctrl, xfrc = d.qvel, d.ctrl, d.xfrc_applied
+        act_vel = d.actuator_velocity
+        tin, tout, teval = self._torque_in, self._torque_out, self._torque_eval
+        for _ in range(n):
+            target = self._steer_cmd
+            if self._delay_steps:
+                self._delay.append(target)
+                target = self._delay.popleft()
+            change = min(max(target - self._steer_rl, -max_rate_step), max_rate_step)
+            self._steer_rl += change
+            if change != 0.0:
+                left, right = self._ackermann(self._steer_rl)
+                ctrl[self._steer_act[0]] = left
+                ctrl[self._steer_act[1]] = right
+            # actuator_velocity = gear x diff-carrier speed = motor speed (last forward pass)
+            tin[0] = self._throttle
+            tin[1] = act_vel[motor]
+            teval()
+            self._torque = tout[0] * scale
+            ctrl[motor] = self._torque
+            if self._drag_k:
+                vx, vy = qvel[0], qvel[1]
+                k = -self._drag_k * math.hypot(vx, vy)
+                xfrc[chassis, 0] = k * vx
+                xfrc[chassis, 1] = k * vy
+            mujoco.mj_step(m, d)
+            if self._latency_steps:
+                self._history.append(self._truth())
+        self._check("step")
+
+    @property
+    def time_s(self) -> float:
+        return float(self.data.time)
+
+    def _body_velocity(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(rotation, CoG velocity in body frame, angular velocity in body frame)."""
+        d = self.data
+        rot = _quat_mat(d.qpos[3:7])
+        omega = np.array(d.qvel[3:6])
+        v_origin_body = rot.T @ d.qvel[0:3]
+        return rot, v_origin_body + np.cross(omega, self._cog_local), omega
+
+    def _truth(self) -> np.ndarray:
+        _, v, omega = self._body_velocity()
+        return np.array([math.hypot(v[0], v[1]), math.atan2(v[1], v[0]), omega[2]])
+
+    def speed_mps(self) -> float:
+        _, v, _ = self._body_velocity()
+        return math.hypot(v[0], v[1])
+
+    def sideslip_rad(self) -> float:
+        _, v, _ = self._body_velocity()
+        return math.atan2(v[1], v[0])
+
+    def yaw_rate_radps(self) -> float:
+        return float(self.data.qvel[5])
+
+    def position_m(self) -> np.ndarray:
+        d = self.data
+        rot = _quat_mat(d.qpos[3:7])
+        return np.array(d.qpos[0:2] + (rot @ self._cog_local)[:2])
+
+    def heading_rad(self) -> float:
+        rot = _quat_mat(self.data.qpos[3:7])
+        return math.atan2(rot[1, 0], rot[0, 0])
+
+    def road_wheel_angle_rad(self) -> float:
+        left, right = (float(self.data.qpos[i]) for i in self._steer_qpos)
+        return self._ackermann_inverse(left, right)
+
+    def measure(self) -> np.ndarray:
+        """[V, beta, r] as the controller sees them: latency_s old, plus noise."""
+        y = self._history[0].copy() if self._latency_steps else self._truth()
+        if self._noise_std.any():
+            y += self._rng.normal(0.0, 1.0, 3) * self._noise_std
+        return y
+
+    # --- extra accessors ----------------------------------------------------------
+    def throttle_pct(self) -> float:
+        return self._throttle
+
+    def motor_torque_nm(self) -> float:
+        """Motor torque applied during the last step (before the 9:1 gear)."""
+        return float(self._torque)
+
+    def motor_speed_radps(self) -> float:
+        d = self.data
+        rear = [d.qvel[self._spin_dof[k]] for k in (2, 3)]
+        return float(np.mean(rear) * self._gear)
+
+    def wheel_spin_radps(self) -> np.ndarray:
+        return np.array([self.data.qvel[i] for i in self._spin_dof])
+
+    def wheel_slips(self) -> WheelSlips:
+        m, d = self.model, self.data
+        mujoco.mj_forward(m, d)  # object velocities from the current state
+        res = np.zeros(6)
+        kappa, alpha = np.zeros(4), np.zeros(4)
+        for k in range(4):
+            mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_SITE, self._hub_site[k], res, 1)
+            vx, vy = res[3], res[4]
+            spin = d.qvel[self._spin_dof[k]] * self.rolling_radius_m[k]
+            kappa[k] = (spin - vx) / max(abs(vx), 0.5)
+            alpha[k] = -math.atan2(vy, abs(vx))
+        return WheelSlips(kappa, alpha, self._normal_loads())
+
+    def tyre_forces_body(self) -> np.ndarray:
+        """Road force on each tyre (rows fl, fr, rl, rr) in the chassis frame, N."""
+        m, d = self.model, self.data
+        rot = _quat_mat(d.qpos[3:7])
+        out = np.zeros((4, 3))
+        f6 = np.zeros(6)
+        for i in range(d.ncon):
+            con = d.contact[i]
+            for side in (0, 1):
+                k = self._pair_geom.get(int(con.geom[side]))
+                if k is None:
+                    continue
+                mujoco.mj_contactForce(m, d, i, f6)
+                world = con.frame.reshape(3, 3).T @ f6[:3]
+                # the contact force acts on geom[1] along +normal, and on geom[0] opposite
+                out[k] += rot.T @ (world if side == 1 else -world)
+        return out
+
+    def _normal_loads(self) -> np.ndarray:
+        return self.tyre_forces_body()[:, 2]
+
+    # --- helpers ------------------------------------------------------------------
+    def _ackermann(self, delta: float) -> tuple[float, float]:
+        """Left/right road-wheel angles whose axes meet on the rear-axle line."""
+        if abs(delta) < 1e-9:
+            return 0.0, 0.0
+        cot = 1.0 / math.tan(delta)
+        half = self.track_width_m / (2.0 * self.wheelbase_m)
+        return math.atan(1.0 / (cot - half)), math.atan(1.0 / (cot + half))
+
+    def _ackermann_inverse(self, left: float, right: float) -> float:
+        tl, tr = math.tan(left), math.tan(right)
+        if tl * tr <= 0.0 or abs(tl + tr) < 1e-12:
+            return 0.5 * (left + right)  # near straight or servo transient: no common pole
+        return math.atan(2.0 * tl * tr / (tl + tr))
+
+    def _warning_count(self) -> np.ndarray:
+        return np.array(self.data.warning.number)
+
+    def _check(self, where: str) -> None:
+        d = self.data
+        counts = self._warning_count()
+        new = np.nonzero(counts > getattr(self, "_warnings", np.zeros_like(counts)))[0]
+        if new.size:
+            names = ", ".join(_WARNING_NAMES.get(int(i), str(i)) for i in new)
+            raise StateError(f"MuJoCo warning during {where} at t={d.time:.3f} s: {names}")
+        for name in ("qpos", "qvel", "act"):
+            if not np.isfinite(getattr(d, name)).all():
+                raise StateError(f"non-finite MuJoCo {name} during {where} at t={d.time:.3f} s")
+
+
+def plant_real_time_factor(
+    duration_s: float = 10.0, model_name: str = "rwd_car", params: MujocoPlantParams | None = None
+) -> float:
+    """Simulated / wall time of the plant alone at 1 kHz with scripted inputs.
+
+    Inputs change at 100 Hz as the controller's would: a 0.5 Hz steering sine of
+    +/- 0.05 rad at 15 m/s with 30 % throttle.
+    """
+    if not duration_s > 0:
+        raise ConfigError(f"plant_real_time_factor: duration_s must be > 0, got {duration_s}")
+    plant = MujocoPlant(model_name, params)
+    plant.reset(PlanarState(speed_mps=15.0))
+    chunks = max(1, int(round(duration_s / (10 * plant.timestep_s))))
+    start = time.perf_counter()
+    for k in range(chunks):
+        t = k * 10 * plant.timestep_s
+        plant.apply(0.05 * math.sin(2 * math.pi * 0.5 * t), 30.0)
+        plant.step(10)
+    wall = time.perf_counter() - start
+    return plant.time_s / wall
