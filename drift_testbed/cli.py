@@ -18,6 +18,9 @@ COMMAND_MODULES = [
     "run",
     "equilibrium",
     "bench",
+
+    "model_info",
+    "plant_check",
 ]
 
 

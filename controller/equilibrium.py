@@ -1,0 +1,151 @@
+"""Drift-equilibrium solver: every steady state (r, delta, F_xr) for a given V and beta.
+
+Steady state means dV/dt = dbeta/dt = dr/dt = 0 in eqs. (1a-1c) with fixed
+road-wheel angle and rear force. For a (V, beta) pair the three equations
+have three unknowns (r, delta, F_xr); they can have several solutions, so we
+start a Newton solve from a grid of guesses and keep the distinct roots.
+
+Stability is judged on the open-loop system with the *driver's* inputs held
+(steering wheel angle and throttle fixed, so F_xr follows the motor map as V
+changes): the eigenvalues of d[V', beta', r'] / d[V, beta, r].
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import math
+
+import casadi as ca
+import numpy as np
+from scipy.optimize import root
+
+from controller.errors import ConfigError
+from controller.model import NU, NX, planar_dynamics, velocity_form_ode
+from controller.vehicle import VehicleParams
+
+_RESIDUAL_TOL = 1e-7
+_DEDUPE_TOL = 1e-4
+
+
+@dataclasses.dataclass(frozen=True)
+class Equilibrium:
+    speed_mps: float
+    sideslip_rad: float
+    yaw_rate_radps: float
+    road_wheel_angle_rad: float
+    steer_wheel_rad: float
+    throttle_pct: float
+    rear_force_n: float
+    eigenvalues: tuple[complex, ...]
+
+    @property
+    def stable(self) -> bool:
+        return all(e.real < 0 for e in self.eigenvalues)
+
+    @property
+    def kind(self) -> str:
+        n_pos = sum(e.real > 0 for e in self.eigenvalues)
+        if n_pos == 0:
+            return "stable"
+        if n_pos == len(self.eigenvalues):
+            return "unstable"
+        return "saddle"
+
+    @property
+    def state(self) -> np.ndarray:
+        """Velocity-form state [V, beta, r, delta_c, tau_c]."""
+        return np.array([self.speed_mps, self.sideslip_rad, self.yaw_rate_radps,
+                         self.steer_wheel_rad, self.throttle_pct])
+
+    def to_json(self) -> dict:
+        return {
+            "speed_mps": self.speed_mps,
+            "sideslip_rad": self.sideslip_rad,
+            "yaw_rate_radps": self.yaw_rate_radps,
+            "road_wheel_angle_rad": self.road_wheel_angle_rad,
+            "steer_wheel_rad": self.steer_wheel_rad,
+            "throttle_pct": self.throttle_pct,
+            "rear_force_n": self.rear_force_n,
+            "eigenvalues": [[e.real, e.imag] for e in self.eigenvalues],
+            "stable": self.stable,
+            "kind": self.kind,
+        }
+
+
+class EquilibriumSolver:
+    """Builds the residual and Jacobian Functions once for a vehicle."""
+
+    def __init__(self, vehicle: VehicleParams | None = None):
+        self.vehicle = vehicle or VehicleParams()
+        vp = self.vehicle
+        sp = ca.SX.sym("sp", 2)  # V, beta
+        z = ca.SX.sym("z", 3)  # r, delta, F_xr
+        res = planar_dynamics(sp[0], sp[1], z[0], z[1], z[2], vp)
+        # scale rows so the Newton tolerance means the same for all three
+        res = res / ca.DM([1.0, 0.1, 1.0])
+        self._res = ca.Function("equilibrium_residual", [z, sp], [res, ca.jacobian(res, z)])
+        xi = ca.SX.sym("xi", NX)
+        f = velocity_form_ode(xi, ca.DM.zeros(NU), vp)[:3]
+        self._jac = ca.Function("open_loop_jacobian", [xi], [ca.jacobian(f, xi[:3])])
+
+    def jacobian(self, state) -> np.ndarray:
+        """d[V', beta', r']/d[V, beta, r] at a velocity-form state, inputs held."""
+        return np.array(self._jac(np.asarray(state, dtype=float)))
+
+    def solve(self, speed_mps: float, sideslip_rad: float) -> list[Equilibrium]:
+        check_operating_point(speed_mps, sideslip_rad)
+        vp = self.vehicle
+        sp = np.array([speed_mps, sideslip_rad])
+        f_lim = vp.friction_coefficient * vp.static_rear_axle_load_n
+        delta_lim = 0.7
+
+        def fun(z):
+            r, j = self._res(z, sp)
+            return np.array(r).ravel(), np.array(j)
+
+        roots: list[np.ndarray] = []
+        guesses = itertools.product(
+            np.linspace(-2.0, 2.0, 9), np.linspace(-delta_lim, delta_lim, 7),
+            np.linspace(-0.9 * f_lim, 0.9 * f_lim, 5),
+        )
+        for g in guesses:
+            sol = root(fun, np.array(g), jac=True, method="hybr")
+            if not sol.success or np.max(np.abs(sol.fun)) > _RESIDUAL_TOL:
+                continue
+            z = sol.x
+            if abs(z[1]) > delta_lim or abs(z[2]) > f_lim:
+                continue
+            if all(np.max(np.abs((z - q) / [1.0, 1.0, 1e3])) > _DEDUPE_TOL for q in roots):
+                roots.append(z)
+        roots.sort(key=lambda z: z[0])
+        return [self._equilibrium(speed_mps, sideslip_rad, z) for z in roots]
+
+    def _equilibrium(self, speed, sideslip, z) -> Equilibrium:
+        vp = self.vehicle
+        r, delta, fxr = (float(v) for v in z)
+        throttle = vp.motor.throttle_for_force(fxr, speed)
+        steer_wheel = delta / vp.steering_ratio
+        eig = np.linalg.eigvals(self.jacobian([speed, sideslip, r, steer_wheel, throttle]))
+        eig = tuple(sorted((complex(e) for e in eig), key=lambda e: (e.real, e.imag)))
+        return Equilibrium(speed, sideslip, r, delta, steer_wheel, throttle, fxr, eig)
+
+
+def check_operating_point(speed_mps: float, sideslip_rad: float) -> None:
+    if not (math.isfinite(speed_mps) and math.isfinite(sideslip_rad)):
+        raise ConfigError("speed and sideslip must be finite numbers")
+    if speed_mps <= 0:
+        raise ConfigError(f"speed must be > 0 m/s, got {speed_mps}")
+    if abs(sideslip_rad) >= math.pi / 2:
+        raise ConfigError(f"|sideslip| must be < pi/2 rad, got {sideslip_rad}")
+
+
+def drift_equilibrium(speed_mps: float, sideslip_rad: float,
+                      vehicle: VehicleParams | None = None) -> Equilibrium:
+    """The drift equilibrium (the one with counter-steer: sign(delta) = sign(beta))."""
+    eqs = EquilibriumSolver(vehicle).solve(speed_mps, sideslip_rad)
+    drift = [e for e in eqs if e.road_wheel_angle_rad * sideslip_rad > 0]
+    candidates = drift or eqs
+    if not candidates:
+        raise ConfigError(f"no equilibrium at V = {speed_mps} m/s, beta = {sideslip_rad} rad")
+    return min(candidates, key=lambda e: abs(e.throttle_pct))

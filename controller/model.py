@@ -1,0 +1,111 @@
+"""Single-track vehicle model (paper Sec. II, eqs. 1-4) in velocity form (Sec. III-B).
+
+This module is the one source of truth for the prediction model: the NMPC,
+the single-track plant, the drift-equilibrium solver and the phase-plane tool
+all build their CasADi Functions from `planar_dynamics` / `velocity_form_ode`.
+
+State  xi = [V, beta, r, delta_c, tau_c]
+            (m/s, rad, rad/s, steering-wheel rad, throttle %)
+Input  u  = [u_delta, u_tau]  (rad/s of steering wheel, %/s)
+Road-wheel angle delta = kappa_delta * delta_c.
+
+Guards (so the solver always sees finite values and derivatives):
+- V is floored at MIN_SPEED_MPS and the longitudinal velocity V cos(beta) at
+  MIN_LONGITUDINAL_SPEED_MPS inside the slip kinematics and in 1/(m V): the
+  model is meaningless near standstill; plants and the NMPC reject such states
+  with a StateError instead of silently using the floor.
+- The front slip angle is clipped to +/- MAX_SLIP_ANGLE_RAD before tan().
+- The rear longitudinal force is smoothly saturated below mu Fz
+  (controller.tyre.saturate_longitudinal_force) so the friction circle's sqrt
+  stays real and smooth; the saturated force is also the one that accelerates
+  the car, as a real tyre cannot transmit more than mu Fz.
+- The Fiala kink at alpha_s is C^1 by construction (controller.tyre).
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+
+from controller.tyre import (
+    fiala_lateral_force,
+    friction_circle_lateral_capacity,
+    saturate_longitudinal_force,
+)
+from controller.vehicle import VehicleParams
+
+STATE_NAMES = ("speed_mps", "sideslip_rad", "yaw_rate_radps", "steer_wheel_rad", "throttle_pct")
+INPUT_NAMES = ("steer_wheel_rate_radps", "throttle_rate_pctps")
+NX = 5
+NU = 2
+MIN_SPEED_MPS = 1.0
+MIN_LONGITUDINAL_SPEED_MPS = 0.5
+MAX_SLIP_ANGLE_RAD = 1.5
+
+
+def tyre_forces(speed, sideslip, yaw_rate, road_wheel_angle, rear_force_demand, vp: VehicleParams):
+    """Front/rear lateral forces, saturated rear force and slip angles (eqs. 2-4)."""
+    a, b = vp.cog_to_front_axle_m, vp.cog_to_rear_axle_m
+    mu = vp.friction_coefficient
+    v = ca.fmax(speed, MIN_SPEED_MPS)
+    vx = ca.fmax(v * ca.cos(sideslip), MIN_LONGITUDINAL_SPEED_MPS)
+    vy = v * ca.sin(sideslip)
+    alpha_f = road_wheel_angle - ca.atan((vy + a * yaw_rate) / vx)
+    alpha_f = ca.fmax(-MAX_SLIP_ANGLE_RAD, ca.fmin(MAX_SLIP_ANGLE_RAD, alpha_f))
+    tan_alpha_r = -(vy - b * yaw_rate) / vx
+    mu_fzf = mu * vp.static_front_axle_load_n
+    mu_fzr = mu * vp.static_rear_axle_load_n
+    fxr = saturate_longitudinal_force(rear_force_demand, mu_fzr)
+    fyf = fiala_lateral_force(ca.tan(alpha_f), vp.front_cornering_stiffness_npr, mu_fzf)
+    fyr_max = friction_circle_lateral_capacity(fxr, mu_fzr)
+    fyr = fiala_lateral_force(tan_alpha_r, vp.rear_cornering_stiffness_npr, fyr_max)
+    return fyf, fyr, fxr, alpha_f, ca.atan(tan_alpha_r)
+
+
+def planar_dynamics(speed, sideslip, yaw_rate, road_wheel_angle, rear_force_demand,
+                    vp: VehicleParams):
+    """[dV/dt, dbeta/dt, dr/dt] of eqs. (1a-1c) for a road-wheel angle and a rear force."""
+    fyf, fyr, fxr, _, _ = tyre_forces(
+        speed, sideslip, yaw_rate, road_wheel_angle, rear_force_demand, vp
+    )
+    m, iz = vp.mass_kg, vp.yaw_inertia_kgm2
+    a, b = vp.cog_to_front_axle_m, vp.cog_to_rear_axle_m
+    d, beta = road_wheel_angle, sideslip
+    v = ca.fmax(speed, MIN_SPEED_MPS)
+    v_dot = (-fyf * ca.sin(d - beta) + fxr * ca.cos(beta) + fyr * ca.sin(beta)) / m
+    beta_dot = (fyf * ca.cos(d - beta) - fxr * ca.sin(beta) + fyr * ca.cos(beta)) / (m * v) - yaw_rate
+    r_dot = (a * fyf * ca.cos(d) - b * fyr) / iz
+    return ca.vertcat(v_dot, beta_dot, r_dot)
+
+
+def velocity_form_ode(xi, u, vp: VehicleParams):
+    """d xi / dt = [eqs. (1a-1c) with delta = kappa delta_c, F_xr = motor(tau_c, V); u]."""
+    speed, sideslip, yaw_rate, steer_wheel, throttle = (xi[i] for i in range(NX))
+    delta = vp.steering_ratio * steer_wheel
+    fxr = vp.motor.rear_force_n(throttle, speed)
+    return ca.vertcat(planar_dynamics(speed, sideslip, yaw_rate, delta, fxr, vp), u)
+
+
+def ode_function(vp: VehicleParams) -> ca.Function:
+    xi = ca.SX.sym("xi", NX)
+    u = ca.SX.sym("u", NU)
+    return ca.Function("f", [xi, u], [velocity_form_ode(xi, u, vp)], ["xi", "u"], ["xi_dot"])
+
+
+def rk4_step(f, x, u, h: float, steps: int = 1):
+    """Explicit 4th-order Runge-Kutta over h split in `steps` substeps (inputs held)."""
+    dt = h / steps
+    for _ in range(steps):
+        k1 = f(x, u)
+        k2 = f(x + dt / 2 * k1, u)
+        k3 = f(x + dt / 2 * k2, u)
+        k4 = f(x + dt * k3, u)
+        x = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return x
+
+
+def discrete_step_function(vp: VehicleParams, h: float, steps: int = 1) -> ca.Function:
+    """Phi(xi, u): ERK4 over h seconds with the input held (used by NMPC and plant)."""
+    xi = ca.SX.sym("xi", NX)
+    u = ca.SX.sym("u", NU)
+    f = ode_function(vp)
+    return ca.Function("Phi", [xi, u], [rk4_step(f, xi, u, h, steps)], ["xi", "u"], ["xi_next"])

@@ -1,0 +1,56 @@
+"""The same OCP as controller.nmpc, solved to convergence with IPOPT.
+
+Used as the reference in `drift-testbed bench` (speed-up of RTI over a
+converged solve on the same states) and to tell RTI effects from OCP effects.
+It shares the ERK4 step, the weights and the bounds with RtiNmpc.
+"""
+
+from __future__ import annotations
+
+import time
+
+import casadi as ca
+import numpy as np
+
+from controller.model import NU, NX
+from controller.nmpc import RtiNmpc
+
+
+class IpoptOcp:
+    def __init__(self, nmpc: RtiNmpc, max_iterations: int = 200, tolerance: float = 1e-8):
+        self.nmpc = nmpc
+        s, n = nmpc.settings, nmpc.n
+        phi = nmpc._phi
+        w = ca.MX.sym("w", n * (NX + NU) + NX)  # [x0, u0, ..., xN] as in the QP
+        p = ca.MX.sym("p", NX + 2)  # measured state, reference
+        body = ca.reshape(w[: n * (NX + NU)], NX + NU, n)
+        X = ca.horzcat(body[:NX, :], w[n * (NX + NU):])
+        U = body[NX:, :]
+        gaps = phi.map(n)(X[:, :n], U) - X[:, 1:]
+        g = ca.vertcat(X[:, 0] - p[:NX], ca.vec(gaps))
+        cost = nmpc._cost_fn(X, U, p[NX:])
+        self._solver = ca.nlpsol("ipopt_ocp", "ipopt", {"x": w, "f": cost, "g": g, "p": p}, {
+            "ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
+            "ipopt.max_iter": max_iterations, "ipopt.tol": tolerance,
+        })
+        self._ng = NX * (n + 1)
+        self._w0 = None
+        self.n = n
+
+    def solve(self, state, reference, guess_X=None, guess_U=None):
+        """Returns (u0, X (5, N+1), U (2, N), solve_ms, success); guesses in the same shapes."""
+        n = self.n
+        if guess_X is None:
+            guess_X, guess_U = self.nmpc._X, self.nmpc._U
+        w0 = np.concatenate([np.vstack([guess_X[:, :n], guess_U]).T.ravel(), guess_X[:, n]])
+        p = np.concatenate([np.asarray(state, float), np.asarray(reference, float)])
+        t0 = time.perf_counter()
+        sol = self._solver(x0=w0, p=p, lbx=self.nmpc._w_lo, ubx=self.nmpc._w_hi,
+                           lbg=np.zeros(self._ng), ubg=np.zeros(self._ng))
+        ms = 1e3 * (time.perf_counter() - t0)
+        ok = bool(self._solver.stats()["success"])
+        wopt = np.asarray(sol["x"]).ravel()
+        body = wopt[:-NX].reshape(n, NX + NU)
+        X = np.vstack([body[:, :NX], wopt[-NX:]]).T
+        U = body[:, NX:].T
+        return U[:, 0].copy(), X, U, ms, ok
