@@ -72,7 +72,8 @@ def planar_dynamics(speed, sideslip, yaw_rate, road_wheel_angle, rear_force_dema
     d, beta = road_wheel_angle, sideslip
     v = ca.fmax(speed, MIN_SPEED_MPS)
     v_dot = (-fyf * ca.sin(d - beta) + fxr * ca.cos(beta) + fyr * ca.sin(beta)) / m
-    beta_dot = (fyf * ca.cos(d - beta) - fxr * ca.sin(beta) + fyr * ca.cos(beta)) / (m * v) - yaw_rate
+    lateral = fyf * ca.cos(d - beta) - fxr * ca.sin(beta) + fyr * ca.cos(beta)
+    beta_dot = lateral / (m * v) - yaw_rate
     r_dot = (a * fyf * ca.cos(d) - b * fyr) / iz
     return ca.vertcat(v_dot, beta_dot, r_dot)
 

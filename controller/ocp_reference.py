@@ -19,7 +19,7 @@ from controller.nmpc import RtiNmpc
 class IpoptOcp:
     def __init__(self, nmpc: RtiNmpc, max_iterations: int = 200, tolerance: float = 1e-8):
         self.nmpc = nmpc
-        s, n = nmpc.settings, nmpc.n
+        n = nmpc.n
         phi = nmpc._phi
         w = ca.MX.sym("w", n * (NX + NU) + NX)  # [x0, u0, ..., xN] as in the QP
         p = ca.MX.sym("p", NX + 2)  # measured state, reference

@@ -174,6 +174,9 @@ def _set_friction(spec: mujoco.MjSpec, params: MujocoPlantParams) -> None:
             friction = np.asarray(pair.friction, dtype=float).copy()
             friction[:2] *= params.friction_scale * axle
             pair.friction = friction
+            if params.tyre_slip_decay_per_s is not None:
+                # direct form (stiffness 0, damping): the friction reference a = -b v_slip
+                pair.solreffriction = [-0.0, -params.tyre_slip_decay_per_s]
 
 
 def add_tyre_rig(spec: mujoco.MjSpec) -> None:

@@ -22,6 +22,8 @@ class MujocoPlantParams:
     | cog_shift_m | m | whole-vehicle CoG moved forward (+) / rearward (-) |
     | cog_height_m | m | whole-vehicle CoG height at static ride height (None = model's) |
     | steering_bandwidth_hz | Hz | corner frequency of the steering-actuator filter |
+    | tyre_slip_decay_per_s | 1/s | rate b at which contact friction drives slip velocity to 0
+      (pair solreffriction damping; None = the model's) |
 
     Wrapper-level (drift_testbed.mujoco_plant):
 
@@ -46,6 +48,7 @@ class MujocoPlantParams:
     cog_shift_m: float = 0.0
     cog_height_m: float | None = None
     steering_bandwidth_hz: float = 10.0
+    tyre_slip_decay_per_s: float | None = None
     motor_torque_scale: float = 1.0
     # 2 rad/s road wheel (~2400 deg/s at the steering wheel) is a fast steer-by-wire
     # rack, like Stanford MARTY's; it only binds if the controller asks for more.
@@ -88,6 +91,14 @@ class MujocoPlantParams:
             require(
                 0.2 <= self.cog_height_m <= 1.2, self, "cog_height_m", "must be in [0.2, 1.2] m"
             )
+        if self.tyre_slip_decay_per_s is not None:
+            value = self.tyre_slip_decay_per_s
+            number = isinstance(value, int | float) and not isinstance(value, bool)
+            message = f"expected a number or None, got {value!r}"
+            require(number, self, "tyre_slip_decay_per_s", message)
+            object.__setattr__(self, "tyre_slip_decay_per_s", float(value))
+            ok = 0.0 < value <= 1000.0
+            require(ok, self, "tyre_slip_decay_per_s", "must be in (0, 1000] 1/s")
         require(self.motor_torque_scale >= 0, self, "motor_torque_scale", "must be >= 0")
         require(
             self.steering_bandwidth_hz <= 100.0,

@@ -76,7 +76,7 @@ class ConvergenceSettings:
     | speed_ref_mps / sideslip_ref_rad | m/s / rad | references V_ref, beta_ref |
     | initial_states | [m/s, rad, rad/s, rad, %] | one velocity-form state per run |
     | initial_state_names | - | a label per run |
-    | speed_tol_mps, sideslip_tol_rad, yaw_rate_tol_radps | | converged band around the equilibrium |
+    | speed_tol_mps, sideslip_tol_rad, yaw_rate_tol_radps | | band around the equilibrium |
     | target_time_s | s | converged before this time counts as success |
     """
 

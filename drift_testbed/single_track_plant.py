@@ -85,7 +85,9 @@ class SingleTrackPlant(Plant):
             raise StateError(f"single-track plant speed {self._s[0]:.3f} m/s fell below "
                              f"{MIN_SPEED_MPS} m/s (model singular near standstill)")
         if abs(self._s[1]) >= math.pi / 2:
-            raise StateError(f"single-track plant |sideslip| reached pi/2 at t = {self.time_s:.3f} s")
+            raise StateError(
+                f"single-track plant |sideslip| reached pi/2 at t = {self.time_s:.3f} s"
+            )
 
     @property
     def time_s(self) -> float:

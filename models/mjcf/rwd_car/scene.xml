@@ -27,19 +27,19 @@
   <contact>
     <!-- Tyre-road contacts. condim 3: sliding friction only (the paper's model has no
          rolling resistance or self-aligning torque either). Elliptic cone + impratio 10
-         (car.xml) against stick creep. solreffriction "-0 -0.3" (direct form: no
-         stiffness, damping 0.3/s) replaces the default friction reference damping
-         (2/timeconst ~ 100/s): with the default, a sliding tyre's friction residual pushes
-         the contact open (the convex-cone artefact) and a drifting wheel hops off the road
-         on most steps; with 0.3/s it stays down and the lateral force grows with slip
-         (effective axle cornering stiffness ~ 0.3 MN/rad at 20 m/s, see README). -->
+         (car.xml) against stick creep. MuJoCo's friction constraint asks the contact
+         slip velocity to decay at rate b (a_ref = -b v_slip): that makes it a tyre with
+         relaxation length V / b. solreffriction "-0 -30" (direct form: no stiffness,
+         damping b = 30/s) gives 0.67 m at 20 m/s, a passenger-tyre value; the default
+         (b = 2/timeconst ~ 105/s, 0.2 m) makes sliding tyres hop more (the convex-cone
+         artefact, see README), much lower b makes the car drive on ice. -->
     <pair name="fl_road" geom1="fl_tyre" geom2="floor" condim="3" friction="1 1 0.005 0.0001 0.0001"
-          solref="0.02 1" solimp="0.9 0.95 0.001 0.5 2" solreffriction="-0 -0.3"/>
+          solref="0.02 1" solimp="0.9 0.95 0.001 0.5 2" solreffriction="-0 -30"/>
     <pair name="fr_road" geom1="fr_tyre" geom2="floor" condim="3" friction="1 1 0.005 0.0001 0.0001"
-          solref="0.02 1" solimp="0.9 0.95 0.001 0.5 2" solreffriction="-0 -0.3"/>
+          solref="0.02 1" solimp="0.9 0.95 0.001 0.5 2" solreffriction="-0 -30"/>
     <pair name="rl_road" geom1="rl_tyre" geom2="floor" condim="3" friction="1 1 0.005 0.0001 0.0001"
-          solref="0.02 1" solimp="0.9 0.95 0.001 0.5 2" solreffriction="-0 -0.3"/>
+          solref="0.02 1" solimp="0.9 0.95 0.001 0.5 2" solreffriction="-0 -30"/>
     <pair name="rr_road" geom1="rr_tyre" geom2="floor" condim="3" friction="1 1 0.005 0.0001 0.0001"
-          solref="0.02 1" solimp="0.9 0.95 0.001 0.5 2" solreffriction="-0 -0.3"/>
+          solref="0.02 1" solimp="0.9 0.95 0.001 0.5 2" solreffriction="-0 -30"/>
   </contact>
 </mujoco>
