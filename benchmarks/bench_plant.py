@@ -1,0 +1,13 @@
+"""Real-time factor of the MuJoCo plant alone (1 kHz, scripted inputs at 100 Hz).
+
+    python benchmarks/bench_plant.py [duration_s]
+"""
+
+import sys
+
+from drift_testbed.mujoco_plant import plant_real_time_factor
+
+if __name__ == "__main__":
+    duration = float(sys.argv[1]) if len(sys.argv) > 1 else 20.0
+    plant_real_time_factor(1.0)  # warm-up: first steps pay for caches and allocation
+    print(f"plant_real_time_factor {plant_real_time_factor(duration):.1f} (goal >= 30)")
