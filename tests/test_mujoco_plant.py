@@ -211,7 +211,8 @@ def test_latency_delays_measurements():
     assert p.measure()[0] < p.speed_mps() - 0.1
 
 
-def test_non_finite_state_or_command_raises_state_error(plant):
+def test_non_finite_state_or_command_raises_state_error(plant, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # MuJoCo appends its warnings to ./MUJOCO_LOG.TXT
     plant.reset(PlanarState(speed_mps=10.0))
     with pytest.raises(StateError, match="non-finite"):
         plant.apply(math.nan, 0.0)

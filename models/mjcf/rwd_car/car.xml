@@ -4,7 +4,7 @@
   (counting the wheels) follow Table I of Cortese et al.; everything else is a
   documented choice for a mid-size EV sedan. The chassis frame origin IS the
   whole-vehicle centre of gravity at static ride height.
-  Requires MuJoCo >= 3.3 (fixed-tendon armature, position-actuator timeconst).
+  Needs MuJoCo >= 3.3 (fixed-tendon armature, position-actuator timeconst); tested on 4.0.1.
 -->
 <mujoco model="rwd_car">
   <compiler angle="radian" autolimits="true" inertiafromgeom="false"/>
