@@ -28,8 +28,12 @@ so that the next linearisation starts gap-free.
 
 from __future__ import annotations
 
+import atexit
 import dataclasses
+import functools
 import math
+import shutil
+import tempfile
 import time
 
 import casadi as ca
@@ -52,7 +56,7 @@ WEIGHT_NORMALISATIONS = ("squared", "literal")
 
 @dataclasses.dataclass(frozen=True)
 class NmpcSettings:
-    """NMPC settings; defaults from paper Sec. IV unless noted.
+    """NMPC settings; defaults from paper Sec. IV except where noted below.
 
     | field | unit | meaning |
     | --- | --- | --- |
@@ -72,18 +76,26 @@ class NmpcSettings:
     """
 
     sample_time_s: float = 0.01
-    horizon_steps: int = 50
+    # Deviations from the paper's numbers, each settled by the nominal-convergence
+    # experiment (README "Choices where the paper is silent"): N = 80 (T = 0.8 s;
+    # N = 60 converges too slowly from a right turn, N = 100 costs 25 % more);
+    # squared normalisation of W (literal: the drift diverges); speed numerator
+    # 1e4 instead of 1e3 and steer-rate numerator 150 instead of 1.5e3 (paper values:
+    # the car settles in a 5 m/s donut or spins); steering-wheel rate bound 4*pi
+    # instead of pi rad/s (with pi rad/s the counter-steer comes too late and the
+    # car spins from a straight-line start).
+    horizon_steps: int = 80
     max_speed_mps: float = 50.0
     max_sideslip_rad: float = math.pi / 3
     max_steer_wheel_rad: float = 3 * math.pi
     max_throttle_pct: float = 100.0
     min_stage_throttle_pct: float = 0.0
     min_terminal_throttle_pct: float = -100.0
-    max_steer_rate_radps: float = math.pi
+    max_steer_rate_radps: float = 4 * math.pi
     max_throttle_rate_pctps: float = 1500.0
-    weight_speed: float = 1e3
+    weight_speed: float = 1e4
     weight_sideslip: float = 1e3
-    weight_steer_rate: float = 1.5e3
+    weight_steer_rate: float = 150.0
     weight_throttle_rate: float = 1e3
     weight_normalisation: str = "squared"
     integrator_substeps: int = 1
@@ -139,6 +151,15 @@ class SolveInfo:
     @property
     def total_ms(self) -> float:
         return self.preparation_ms + self.feedback_ms
+
+
+@functools.cache
+def _jit_directory() -> str:
+    """One private build folder per process (CasADi's shell compiler writes its C and .so
+    files there, not into the user's working directory), removed at exit."""
+    path = tempfile.mkdtemp(prefix="drift-testbed-jit-")
+    atexit.register(shutil.rmtree, path, ignore_errors=True)
+    return path
 
 
 class RtiNmpc:
@@ -221,7 +242,8 @@ class RtiNmpc:
         opts = {}
         if s.jit:
             # 'shell' calls the system C compiler once at start-up (a few seconds)
-            opts = {"jit": True, "compiler": "shell", "jit_options": {"flags": ["-O2"]}}
+            opts = {"jit": True, "compiler": "shell", "jit_cleanup": True,
+                    "jit_options": {"flags": ["-O2"], "directory": _jit_directory()}}
         self._prepare_fn = ca.Function("rti_preparation", [X, U, ref],
                                        [a_qp, rhs, g, cost], opts)
         h_diag = []

@@ -1,0 +1,86 @@
+"""Drift equilibria: the REFERENCE.md Sec. 3 sanity point, residuals, classification."""
+
+import json
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from controller.equilibrium import EquilibriumSolver, drift_equilibrium
+from controller.errors import ConfigError
+from controller.model import planar_dynamics
+from controller.vehicle import VehicleParams
+
+
+@pytest.fixture(scope="module")
+def solver():
+    return EquilibriumSolver()
+
+
+def test_sanity_point(solver):
+    eqs = solver.solve(20.0, -0.43)
+    assert len(eqs) == 1
+    e = eqs[0]
+    assert e.yaw_rate_radps == pytest.approx(0.4576, abs=5e-4)
+    assert e.road_wheel_angle_rad == pytest.approx(-0.2894, abs=5e-4)
+    assert e.steer_wheel_rad == pytest.approx(-6.03, abs=0.01)
+    assert e.rear_force_n == pytest.approx(4951, rel=2e-3)
+    assert abs(e.steer_wheel_rad) < 3 * math.pi
+    assert e.kind == "saddle" and not e.stable
+
+
+def test_residual_is_zero_for_every_equilibrium(solver):
+    vp = VehicleParams()
+    for v, beta in ((20.0, -0.43), (15.0, -0.2), (20.0, -0.05), (12.0, 0.3)):
+        for e in solver.solve(v, beta):
+            res = planar_dynamics(v, beta, e.yaw_rate_radps, e.road_wheel_angle_rad,
+                                  e.rear_force_n, vp)
+            assert np.max(np.abs(np.array(res))) < 1e-6
+
+
+def test_small_sideslip_cornering_is_stable(solver):
+    eqs = solver.solve(20.0, -0.05)
+    assert any(e.stable and e.road_wheel_angle_rad > 0 for e in eqs)
+
+
+def test_mirror_symmetry(solver):
+    left = drift_equilibrium(20.0, -0.43)
+    right = drift_equilibrium(20.0, 0.43)
+    assert right.yaw_rate_radps == pytest.approx(-left.yaw_rate_radps, abs=1e-6)
+    assert right.road_wheel_angle_rad == pytest.approx(-left.road_wheel_angle_rad, abs=1e-6)
+    assert right.rear_force_n == pytest.approx(left.rear_force_n, rel=1e-6)
+
+
+@pytest.mark.parametrize("v,beta", [(0.0, -0.4), (-5.0, 0.1), (20.0, 1.6), (20.0, math.nan)])
+def test_out_of_range_input_raises(solver, v, beta):
+    with pytest.raises(ConfigError):
+        solver.solve(v, beta)
+
+
+def run_cli(*args):
+    return subprocess.run([sys.executable, "-m", "drift_testbed.cli", *args],
+                          capture_output=True, text=True, timeout=120)
+
+
+def test_cli_json():
+    p = run_cli("equilibrium", "--speed", "20", "--sideslip", "-0.43", "--json")
+    assert p.returncode == 0, p.stderr
+    data = json.loads(p.stdout)
+    e = data["equilibria"][0]
+    for key in ("speed_mps", "sideslip_rad", "yaw_rate_radps", "road_wheel_angle_rad",
+                "steer_wheel_rad", "throttle_pct", "rear_force_n", "eigenvalues", "stable"):
+        assert key in e
+    assert e["stable"] is False
+    assert len(e["eigenvalues"]) == 3 and all(len(z) == 2 for z in e["eigenvalues"])
+
+
+@pytest.mark.parametrize("args", [["--speed", "0", "--sideslip", "-0.43"],
+                                  ["--speed", "20", "--sideslip", "1.6"],
+                                  ["--speed", "20", "--sideslip", "-1.5"]])
+def test_cli_bad_input_exit_2_one_line(args):
+    p = run_cli("equilibrium", *args)
+    assert p.returncode == 2
+    assert "Traceback" not in p.stderr
+    assert len(p.stderr.strip().splitlines()) == 1
