@@ -121,6 +121,24 @@ class EquilibriumSolver:
         roots.sort(key=lambda z: z[0])
         return [self._equilibrium(speed_mps, sideslip_rad, z) for z in roots]
 
+    def track(self, speed_mps: float, sideslip_rad: float, guess: Equilibrium | None):
+        """One Newton solve from a nearby equilibrium (fast, for references that move
+        smoothly); falls back to the full search, returns None if there is none."""
+        if guess is not None:
+            sp = np.array([speed_mps, sideslip_rad])
+            z0 = np.array([guess.yaw_rate_radps, guess.road_wheel_angle_rad, guess.rear_force_n])
+
+            def fun(z):
+                r, j = self._res(z, sp)
+                return np.array(r).ravel(), np.array(j)
+
+            sol = root(fun, z0, jac=True, method="hybr")
+            if sol.success and np.max(np.abs(sol.fun)) <= _RESIDUAL_TOL:
+                return self._equilibrium(speed_mps, sideslip_rad, sol.x)
+        eqs = self.solve(speed_mps, sideslip_rad)
+        drift = [e for e in eqs if e.road_wheel_angle_rad * sideslip_rad > 0] or eqs
+        return min(drift, key=lambda e: abs(e.throttle_pct)) if drift else None
+
     def _equilibrium(self, speed, sideslip, z) -> Equilibrium:
         vp = self.vehicle
         r, delta, fxr = (float(v) for v in z)

@@ -104,6 +104,21 @@ def rk4_step(f, x, u, h: float, steps: int = 1):
     return x
 
 
+def disturbed_step_function(vp: VehicleParams, h: float, steps: int = 1) -> ca.Function:
+    """Phi(xi, u, d): ERK4 of the velocity form plus a constant additive disturbance d on
+    [dV/dt, dbeta/dt, dr/dt] (the offset-free NMPC option, controller.nmpc)."""
+    xi = ca.SX.sym("xi", NX)
+    u = ca.SX.sym("u", NU)
+    d = ca.SX.sym("d", 3)
+    f = ode_function(vp)
+
+    def fd(x, uu):
+        return f(x, uu) + ca.vertcat(d, ca.DM.zeros(NU))
+
+    return ca.Function("Phi_d", [xi, u, d], [rk4_step(fd, xi, u, h, steps)],
+                       ["xi", "u", "d"], ["xi_next"])
+
+
 def discrete_step_function(vp: VehicleParams, h: float, steps: int = 1) -> ca.Function:
     """Phi(xi, u): ERK4 over h seconds with the input held (used by NMPC and plant)."""
     xi = ca.SX.sym("xi", NX)

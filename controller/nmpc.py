@@ -40,7 +40,7 @@ import casadi as ca
 import numpy as np
 
 from controller.errors import ConfigError, StateError
-from controller.model import MIN_SPEED_MPS, NU, NX, discrete_step_function
+from controller.model import MIN_SPEED_MPS, NU, NX, disturbed_step_function
 from controller.validation import check_fields, require
 from controller.vehicle import VehicleParams
 
@@ -51,6 +51,10 @@ REGULARISATION = 1e-6
 STATE_SCALE = np.array([1.0, 0.1, 0.1, 1.0, 10.0])
 INPUT_SCALE = np.array([1.0, 100.0])
 QP_TOLERANCE = 1e-6
+# Bounds of the estimated additive disturbance on [dV/dt, dbeta/dt, dr/dt]: about
+# 0.5 g, 2 rad/s and 5 rad/s^2, beyond anything model mismatch explains; they
+# keep one bad measurement from throwing the prediction off.
+DISTURBANCE_LIMIT = np.array([5.0, 2.0, 5.0])
 WEIGHT_NORMALISATIONS = ("squared", "literal")
 
 
@@ -73,6 +77,8 @@ class NmpcSettings:
     | integrator_substeps | - | ERK4 steps per shooting interval |
     | qp_max_iterations | - | HPIPM iteration cap (cap reached = failed solve) |
     | jit | - | compile the preparation Function with the C compiler (about 10x faster) |
+    | disturbance_observer | - | offset-free extension (not in the paper), see README |
+    | disturbance_filter_time_s | s | time constant of the disturbance estimate |
     """
 
     sample_time_s: float = 0.01
@@ -101,6 +107,12 @@ class NmpcSettings:
     integrator_substeps: int = 1
     qp_max_iterations: int = 50
     jit: bool = True
+    # Not in the paper (README): offset-free NMPC. A constant disturbance on
+    # [dV/dt, dbeta/dt, dr/dt], estimated from the one-step prediction error, is
+    # added to the prediction model so that model mismatch does not leave a
+    # steady tracking offset. Off: the paper's controller exactly.
+    disturbance_observer: bool = False
+    disturbance_filter_time_s: float = 0.3
 
     def __post_init__(self) -> None:
         check_fields(self)
@@ -108,6 +120,8 @@ class NmpcSettings:
         require(2 <= self.horizon_steps <= 1000, self, "horizon_steps", "must be in [2, 1000]")
         require(self.integrator_substeps >= 1, self, "integrator_substeps", "must be >= 1")
         require(self.qp_max_iterations >= 1, self, "qp_max_iterations", "must be >= 1")
+        require(self.disturbance_filter_time_s >= self.sample_time_s, self,
+                "disturbance_filter_time_s", "must be >= sample_time_s")
         for name in ("max_speed_mps", "max_sideslip_rad", "max_steer_wheel_rad",
                      "max_steer_rate_radps", "max_throttle_rate_pctps", "weight_speed",
                      "weight_sideslip", "weight_steer_rate", "weight_throttle_rate"):
@@ -172,7 +186,7 @@ class RtiNmpc:
         n = s.horizon_steps
         self.n = n
         self._nw = n * (NX + NU) + NX
-        self._phi = discrete_step_function(self.vehicle, s.sample_time_s, s.integrator_substeps)
+        self._phi = disturbed_step_function(self.vehicle, s.sample_time_s, s.integrator_substeps)
         self._build_qp_functions()
         self._build_solver()
         self._build_bounds()
@@ -182,21 +196,25 @@ class RtiNmpc:
         self._U = None
         self._ref = np.zeros(2)
         self._qp = None
+        self.disturbance = np.zeros(3)
+        self._last = None  # (measured state, applied u0) of the previous sample
 
     # ------------------------------------------------------------------ build
     def _build_qp_functions(self) -> None:
         s, n = self.settings, self.n
         x = ca.SX.sym("x", NX)
         u = ca.SX.sym("u", NU)
-        xn = self._phi(x, u)
-        stage = ca.Function("stage_linearisation", [x, u],
+        d = ca.SX.sym("d", 3)
+        xn = self._phi(x, u, d)
+        stage = ca.Function("stage_linearisation", [x, u, d],
                             [xn, ca.jacobian(xn, x), ca.jacobian(xn, u)])
         stages = stage.map(n, "serial")
 
         X = ca.MX.sym("X", NX, n + 1)
         U = ca.MX.sym("U", NU, n)
         ref = ca.MX.sym("ref", 2)
-        xn_all, a_all, b_all = stages(X[:, :n], U)
+        dist = ca.MX.sym("dist", 3)
+        xn_all, a_all, b_all = stages(X[:, :n], U, ca.repmat(dist, 1, n))
         gaps = xn_all - X[:, 1:]
 
         dx = ca.DM(STATE_SCALE)
@@ -237,14 +255,14 @@ class RtiNmpc:
         cost = sum(0.5 * w_stage[i] * ca.sumsqr(res[i]) for i in range(4))
         cost += 0.5 * (w_term[0] * (X[0, n] - ref[0]) ** 2 + w_term[1] * (X[1, n] - ref[1]) ** 2)
 
-        self._a_sparsity = ca.sparsify(ca.DM(ca.Function("p", [X, U], [a_qp])(
-            np.ones((NX, n + 1)), np.ones((NU, n))))).sparsity()
+        self._a_sparsity = ca.sparsify(ca.DM(ca.Function("p", [X, U, dist], [a_qp])(
+            np.ones((NX, n + 1)), np.ones((NU, n)), np.zeros(3)))).sparsity()
         opts = {}
         if s.jit:
             # 'shell' calls the system C compiler once at start-up (a few seconds)
             opts = {"jit": True, "compiler": "shell", "jit_cleanup": True,
                     "jit_options": {"flags": ["-O2"], "directory": _jit_directory()}}
-        self._prepare_fn = ca.Function("rti_preparation", [X, U, ref],
+        self._prepare_fn = ca.Function("rti_preparation", [X, U, ref, dist],
                                        [a_qp, rhs, g, cost], opts)
         h_diag = []
         for _ in range(n):
@@ -253,7 +271,10 @@ class RtiNmpc:
         self._h = ca.DM(ca.Sparsity.diag(self._nw),
                         np.array(h_diag) * self._scale**2 + REGULARISATION)
         self._cost_fn = ca.Function("cost", [X, U, ref], [cost])
-        self._rollout = self._phi.mapaccum(n)
+        x0 = ca.MX.sym("x0", NX)
+        acc = self._phi.mapaccum(n)
+        self._rollout = ca.Function("rollout", [x0, U, dist],
+                                    [acc(x0, U, ca.repmat(dist, 1, n))])
 
     def _build_solver(self) -> None:
         n = self.n
@@ -283,6 +304,8 @@ class RtiNmpc:
     def reset(self, state, reference) -> None:
         """Start from a measured state: guess = rollout with zero rates."""
         x0 = self._checked_state(state)
+        self.disturbance = np.zeros(3)
+        self._last = None
         self._U = np.zeros((NU, self.n))
         self._X = self._simulate(x0, self._U)
         self.set_reference(*reference)
@@ -305,7 +328,7 @@ class RtiNmpc:
     def prepare(self) -> float:
         """Preparation phase: linearise around the current guess; returns its time in ms."""
         t0 = time.perf_counter()
-        a_qp, rhs, g, cost = self._prepare_fn(self._X, self._U, self._ref)
+        a_qp, rhs, g, cost = self._prepare_fn(self._X, self._U, self._ref, self.disturbance)
         w_cur = np.concatenate([np.vstack([self._X[:, :-1], self._U]).T.ravel(), self._X[:, -1]])
         self._qp = {"a": a_qp, "lba": rhs, "uba": rhs, "g": g,
                     "lbx": (self._w_lo - w_cur) / self._scale,
@@ -351,20 +374,35 @@ class RtiNmpc:
         """Move the plan one sample forward (warm start for the next preparation)."""
         X, U = self._X, self._U
         last_u = U[:, -1:]
-        x_end = np.asarray(self._phi(X[:, -1], last_u)).reshape(NX, 1)
+        x_end = np.asarray(self._phi(X[:, -1], last_u, self.disturbance)).reshape(NX, 1)
         self._X = np.concatenate([X[:, 1:], x_end], axis=1)
         self._U = np.concatenate([U[:, 1:], last_u], axis=1)
 
+    def observe(self, state) -> None:
+        """Offset-free option: update the disturbance estimate from the one-step prediction
+        error of the previous sample, low-pass filtered with disturbance_filter_time_s."""
+        if not self.settings.disturbance_observer or self._last is None:
+            return
+        x_prev, u_prev = self._last
+        pred = np.asarray(self._phi(x_prev, u_prev, self.disturbance)).ravel()
+        error = np.asarray(state, dtype=float)[:3] - pred[:3]
+        self.disturbance = np.clip(
+            self.disturbance + error / self.settings.disturbance_filter_time_s,
+            -DISTURBANCE_LIMIT, DISTURBANCE_LIMIT)
+
     def step(self, state) -> tuple[np.ndarray, SolveInfo]:
-        """prepare + feedback + shift in one call (what a simple loop uses)."""
+        """[observe +] prepare + feedback + shift in one call (what a simple loop uses)."""
+        x = self._checked_state(state)
+        self.observe(x)
         prep_ms = self.prepare()
-        u0, info = self.feedback(state)
+        u0, info = self.feedback(x)
         self.shift()
+        self._last = (x, u0)
         return u0, dataclasses.replace(info, preparation_ms=prep_ms)
 
     # --------------------------------------------------------------- helpers
     def _simulate(self, x0: np.ndarray, U: np.ndarray) -> np.ndarray:
-        traj = np.asarray(self._rollout(x0, U))
+        traj = np.asarray(self._rollout(x0, U, self.disturbance))
         return np.concatenate([x0[:, None], traj], axis=1)
 
     def _checked_state(self, state) -> np.ndarray:

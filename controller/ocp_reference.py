@@ -22,13 +22,13 @@ class IpoptOcp:
         n = nmpc.n
         phi = nmpc._phi
         w = ca.MX.sym("w", n * (NX + NU) + NX)  # [x0, u0, ..., xN] as in the QP
-        p = ca.MX.sym("p", NX + 2)  # measured state, reference
+        p = ca.MX.sym("p", NX + 2 + 3)  # measured state, reference, disturbance
         body = ca.reshape(w[: n * (NX + NU)], NX + NU, n)
         X = ca.horzcat(body[:NX, :], w[n * (NX + NU):])
         U = body[NX:, :]
-        gaps = phi.map(n)(X[:, :n], U) - X[:, 1:]
+        gaps = phi.map(n)(X[:, :n], U, ca.repmat(p[NX + 2:], 1, n)) - X[:, 1:]
         g = ca.vertcat(X[:, 0] - p[:NX], ca.vec(gaps))
-        cost = nmpc._cost_fn(X, U, p[NX:])
+        cost = nmpc._cost_fn(X, U, p[NX:NX + 2])
         self._solver = ca.nlpsol("ipopt_ocp", "ipopt", {"x": w, "f": cost, "g": g, "p": p}, {
             "ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
             "ipopt.max_iter": max_iterations, "ipopt.tol": tolerance,
@@ -43,7 +43,8 @@ class IpoptOcp:
         if guess_X is None:
             guess_X, guess_U = self.nmpc._X, self.nmpc._U
         w0 = np.concatenate([np.vstack([guess_X[:, :n], guess_U]).T.ravel(), guess_X[:, n]])
-        p = np.concatenate([np.asarray(state, float), np.asarray(reference, float)])
+        p = np.concatenate([np.asarray(state, float), np.asarray(reference, float),
+                            self.nmpc.disturbance])
         t0 = time.perf_counter()
         sol = self._solver(x0=w0, p=p, lbx=self.nmpc._w_lo, ubx=self.nmpc._w_hi,
                            lbg=np.zeros(self._ng), ubg=np.zeros(self._ng))

@@ -11,6 +11,11 @@ def make_plant(scenario, seed: int | None = None) -> Plant:
         from drift_testbed.single_track_plant import SingleTrackPlant
 
         return SingleTrackPlant(scenario.vehicle, scenario.plant)
+    import dataclasses
+
     from drift_testbed.mujoco_plant import MujocoPlant
 
-    return MujocoPlant(params=scenario.plant, seed=seed)
+    # the plant keeps its own (nominal) motor and vehicle: the scenario's [vehicle]
+    # section is the controller's model, and mismatch between the two is the point
+    params = dataclasses.replace(scenario.plant, seed=seed)
+    return MujocoPlant(model_name=scenario.plant_model, params=params)

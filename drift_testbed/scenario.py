@@ -19,6 +19,7 @@ import numpy as np
 
 from controller.errors import ConfigError
 from controller.nmpc import NmpcSettings
+from controller.supervisor import SupervisorSettings
 from controller.validation import check_fields, require
 from controller.vehicle import VehicleParams
 from drift_testbed import SCENARIOS_DIR
@@ -113,10 +114,13 @@ class Scenario:
     duration_s: float
     seed: int
     plant_type: str
+    plant_model: str
     plant: object  # the plant's own params dataclass
     vehicle: VehicleParams
     nmpc: NmpcSettings
+    supervisor: SupervisorSettings
     driver: DriverTable
+    initial_speed_mps: float
     convergence: ConvergenceSettings | None
     source: str
 
@@ -130,13 +134,13 @@ def plant_params_class(plant_type: str):
         from drift_testbed.single_track_plant import SingleTrackPlantParams
 
         return SingleTrackPlantParams
-    from drift_testbed.mujoco_plant import MujocoPlantParams
+    from drift_testbed.mujoco_params import MujocoPlantParams
 
     return MujocoPlantParams
 
 
-_TOP_KEYS = {"name", "description", "kind", "duration_s", "seed", "plant", "vehicle", "nmpc",
-             "driver", "convergence"}
+_TOP_KEYS = {"name", "description", "kind", "duration_s", "seed", "initial_speed_mps", "plant",
+             "vehicle", "nmpc", "supervisor", "driver", "convergence"}
 
 
 def scenario_from_dict(data: dict, source: str) -> Scenario:
@@ -174,9 +178,18 @@ def scenario_from_dict(data: dict, source: str) -> Scenario:
     plant_type = plant_data.pop("type", "mujoco")
     if plant_type not in PLANT_TYPES:
         raise ConfigError(f"{where}: plant.type: must be one of {PLANT_TYPES}, got {plant_type!r}")
+    plant_model = plant_data.pop("model", "rwd_car")
+    if not isinstance(plant_model, str):
+        raise ConfigError(f"{where}: plant.model: expected a string, got {plant_model!r}")
+    if plant_type == "single-track" and plant_model != "rwd_car":
+        raise ConfigError(f"{where}: plant.model: only for type = 'mujoco'")
+    initial_speed = get("initial_speed_mps", float, 18.0)
+    if not (math.isfinite(initial_speed) and initial_speed > 1.0):
+        raise ConfigError(f"{where}: initial_speed_mps: must be > 1 m/s, got {initial_speed}")
     plant = build(plant_params_class(plant_type), plant_data, f"{where}: plant")
     vehicle = build(VehicleParams, data.get("vehicle", {}), f"{where}: vehicle")
     nmpc = build(NmpcSettings, data.get("nmpc", {}), f"{where}: nmpc")
+    supervisor = build(SupervisorSettings, data.get("supervisor", {}), f"{where}: supervisor")
     driver = build(DriverTable, data.get("driver", {}), f"{where}: driver")
     convergence = None
     if kind == "convergence":
@@ -186,9 +199,10 @@ def scenario_from_dict(data: dict, source: str) -> Scenario:
     elif "convergence" in data:
         raise ConfigError(f"{where}: convergence: only allowed for kind = 'convergence'")
     return Scenario(name=name, description=get("description", str, ""), kind=kind,
-                    duration_s=duration, seed=seed, plant_type=plant_type, plant=plant,
-                    vehicle=vehicle, nmpc=nmpc, driver=driver, convergence=convergence,
-                    source=source)
+                    duration_s=duration, seed=seed, plant_type=plant_type,
+                    plant_model=plant_model, plant=plant, vehicle=vehicle, nmpc=nmpc,
+                    supervisor=supervisor, driver=driver, initial_speed_mps=initial_speed,
+                    convergence=convergence, source=source)
 
 
 def builtin_scenarios() -> dict[str, Path]:

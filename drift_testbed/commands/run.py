@@ -6,6 +6,7 @@ import sys
 import time
 from pathlib import Path
 
+from controller.errors import ConfigError
 from drift_testbed import scenario as scenario_mod
 from drift_testbed.progress import Progress
 
@@ -18,6 +19,11 @@ def register(sub) -> None:
     p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
                    help="override a scenario field, e.g. nmpc.horizon_steps=80 (repeatable)")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    p.add_argument("--record", type=Path, default=None, metavar="FILE.rrd",
+                   help="write a Rerun recording (headless)")
+    p.add_argument("--spawn", action="store_true", help="open a Rerun viewer and stream to it")
+    p.add_argument("--connect", default=None, metavar="URL",
+                   help="stream to a running Rerun viewer")
     p.set_defaults(func=main)
 
 
@@ -30,7 +36,19 @@ def main(args) -> int:
         return _run_convergence(sc, out, progress)
     from drift_testbed.drift_run import run_drift_scenario
 
-    return run_drift_scenario(sc, out, progress)
+    return run_drift_scenario(sc, out, progress, observer=_observer(args))
+
+
+def _observer(args):
+    if not (args.record or args.spawn or args.connect):
+        return None
+    try:
+        from drift_testbed.rerun_log import make_observer
+
+        return make_observer(record=args.record, spawn=args.spawn, connect=args.connect)
+    except (ConfigError, ImportError) as exc:
+        print(f"drift-testbed run: warning: Rerun logging disabled: {exc}", file=sys.stderr)
+        return None
 
 
 def _run_convergence(sc, out: Path, progress) -> int:

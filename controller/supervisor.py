@@ -1,0 +1,175 @@
+"""Activation / deactivation supervisor and the by-wire mappings (paper Sec. III-A, III-B).
+
+Modes:
+- DRIVER: the driver's wheel and pedal go straight to the actuators.
+- ACTIVE: the NMPC drives (steer-by-wire delta_w = delta_c, drive-by-wire tau = tau_c);
+  the driver's wheel sets beta_ref = kappa_beta * delta_d, V_ref is frozen at activation.
+- HANDOVER: after the deactivation condition held for the dwell time, authority
+  returns to the driver along a linear blend over `handover_time_s`
+  (applied = (1 - w) * controller + w * driver, w: 0 -> 1); the NMPC keeps
+  running meanwhile so its share stays stabilising.
+
+Activation (eq. in Sec. III-A): |r| > lambda * r_ss,max and tau_d >= full throttle, with
+    r_ss,max = a_y,ss,max / (V cos beta),
+    a_y,ss,max = min(mu g, (a + b) / (a m) * sqrt((mu F_z,r)^2 - F_xr^2)),
+F_xr being the rear force the driver's pedal asks for (motor map at the current
+speed), passed through the same friction-limit saturation as the model so the
+sqrt stays real when the motor can out-pull the tyres. Using |r| makes
+right-hand drifts the mirror image of left-hand ones.
+
+Deactivation: |delta_d| <= tol, tau_d <= tol and |beta| <= tol held for
+`deactivation_dwell_s` (paper: "for a duration Delta t"; its value is ours).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+import math
+
+from controller.tyre import friction_circle_lateral_capacity, saturate_longitudinal_force
+from controller.validation import check_fields, require
+from controller.vehicle import VehicleParams
+
+
+class Mode(enum.Enum):
+    DRIVER = "driver"
+    ACTIVE = "active"
+    HANDOVER = "handover"
+
+
+@dataclasses.dataclass(frozen=True)
+class SupervisorSettings:
+    """| field | unit | meaning |
+    | --- | --- | --- |
+    | enabled | - | false: the driver always drives (no-assist runs) |
+    | activation_lambda | - | lambda, activation sensitivity (paper: 0.9) |
+    | full_throttle_pct | % | pedal position that counts as full throttle (paper: 100) |
+    | sideslip_gain | rad/rad | kappa_beta: beta_ref = kappa_beta * delta_d (paper: -1/5) |
+    | deactivation_dwell_s | s | Delta t the deactivation condition must hold |
+    | deactivation_steer_tol_rad | rad | |delta_d| counted as zero (steering wheel) |
+    | deactivation_throttle_tol_pct | % | tau_d counted as released |
+    | deactivation_sideslip_tol_rad | rad | |beta| counted as approximately zero |
+    | handover_time_s | s | duration of the linear blend back to the driver |
+    """
+
+    enabled: bool = True
+    activation_lambda: float = 0.9
+    full_throttle_pct: float = 100.0
+    sideslip_gain: float = -0.2
+    # 1 s of straight driving with beta within 1.1 deg: long enough that a car still
+    # swinging through zero sideslip is not released, short enough to be unnoticed.
+    deactivation_dwell_s: float = 1.0
+    deactivation_steer_tol_rad: float = 0.05
+    deactivation_throttle_tol_pct: float = 1.0
+    deactivation_sideslip_tol_rad: float = 0.02
+    handover_time_s: float = 1.0
+
+    def __post_init__(self) -> None:
+        check_fields(self)
+        require(0.0 <= self.activation_lambda <= 1.0, self, "activation_lambda",
+                "must be in [0, 1]")
+        require(0.0 < self.full_throttle_pct <= 100.0, self, "full_throttle_pct",
+                "must be in (0, 100]")
+        for name in ("deactivation_dwell_s", "deactivation_steer_tol_rad",
+                     "deactivation_throttle_tol_pct", "deactivation_sideslip_tol_rad"):
+            require(getattr(self, name) > 0, self, name, "must be > 0")
+        require(self.handover_time_s >= 0, self, "handover_time_s", "must be >= 0")
+
+
+def max_steady_lateral_accel(vehicle: VehicleParams, rear_force_n: float) -> float:
+    """a_y,ss,max of Sec. III-A for a rear longitudinal force."""
+    vp = vehicle
+    mu_fzr = vp.friction_coefficient * vp.static_rear_axle_load_n
+    fx = float(saturate_longitudinal_force(rear_force_n, mu_fzr))
+    rear = vp.wheelbase_m / (vp.cog_to_front_axle_m * vp.mass_kg) * float(
+        friction_circle_lateral_capacity(fx, mu_fzr))
+    return min(vp.friction_coefficient * vp.gravity_mps2, rear)
+
+
+def max_steady_yaw_rate(vehicle: VehicleParams, speed_mps: float, sideslip_rad: float,
+                        rear_force_n: float) -> float:
+    """r_ss,max = a_y,ss,max / (V cos beta)."""
+    denom = max(speed_mps * math.cos(sideslip_rad), 1e-3)
+    return max_steady_lateral_accel(vehicle, rear_force_n) / denom
+
+
+@dataclasses.dataclass(frozen=True)
+class Decision:
+    mode: Mode
+    just_activated: bool
+    just_deactivated: bool
+    speed_ref_mps: float
+    sideslip_ref_rad: float
+    driver_weight: float  # share of the driver in the applied commands (1 = driver only)
+    activation_yaw_rate_radps: float  # lambda * r_ss,max at this sample
+
+
+class Supervisor:
+    """State machine deciding who drives; call update() once per controller sample."""
+
+    def __init__(self, settings: SupervisorSettings | None = None,
+                 vehicle: VehicleParams | None = None):
+        self.settings = settings or SupervisorSettings()
+        self.vehicle = vehicle or VehicleParams()
+        self.mode = Mode.DRIVER
+        self.speed_ref_mps = math.nan
+        self._calm_since: float | None = None
+        self._handover_start = math.nan
+
+    def activation_threshold(self, speed_mps, sideslip_rad, driver_throttle_pct) -> float:
+        fxr = float(self.vehicle.motor.rear_force_n(driver_throttle_pct, speed_mps))
+        return self.settings.activation_lambda * max_steady_yaw_rate(
+            self.vehicle, speed_mps, sideslip_rad, fxr)
+
+    def abort(self) -> None:
+        """The controller cannot act (state outside its model): the driver drives again."""
+        self.mode = Mode.DRIVER
+        self.speed_ref_mps = math.nan
+        self._calm_since = None
+
+    def update(self, time_s: float, speed_mps: float, sideslip_rad: float,
+               yaw_rate_radps: float, driver_steer_rad: float,
+               driver_throttle_pct: float) -> Decision:
+        s = self.settings
+        threshold = self.activation_threshold(speed_mps, sideslip_rad, driver_throttle_pct)
+        just_on = just_off = False
+        if self.mode is Mode.DRIVER:
+            if (s.enabled and driver_throttle_pct >= s.full_throttle_pct
+                    and abs(yaw_rate_radps) > threshold):
+                self.mode = Mode.ACTIVE
+                self.speed_ref_mps = speed_mps
+                self._calm_since = None
+                just_on = True
+        elif self.mode is Mode.ACTIVE:
+            calm = (abs(driver_steer_rad) <= s.deactivation_steer_tol_rad
+                    and driver_throttle_pct <= s.deactivation_throttle_tol_pct
+                    and abs(sideslip_rad) <= s.deactivation_sideslip_tol_rad)
+            if not calm:
+                self._calm_since = None
+            elif self._calm_since is None:
+                self._calm_since = time_s
+            if calm and time_s - self._calm_since >= s.deactivation_dwell_s - 1e-9:
+                self.mode = Mode.HANDOVER
+                self._handover_start = time_s
+                just_off = True
+        if self.mode is Mode.HANDOVER:
+            elapsed = time_s - self._handover_start
+            if s.handover_time_s == 0 or elapsed >= s.handover_time_s - 1e-9:
+                self.mode = Mode.DRIVER
+                self.speed_ref_mps = math.nan
+        weight = {Mode.DRIVER: 1.0, Mode.ACTIVE: 0.0}.get(self.mode)
+        if weight is None:
+            weight = min(1.0, (time_s - self._handover_start) / s.handover_time_s)
+        controlling = self.mode is not Mode.DRIVER
+        return Decision(
+            mode=self.mode, just_activated=just_on, just_deactivated=just_off,
+            speed_ref_mps=self.speed_ref_mps if controlling else math.nan,
+            sideslip_ref_rad=s.sideslip_gain * driver_steer_rad if controlling else math.nan,
+            driver_weight=weight, activation_yaw_rate_radps=threshold,
+        )
+
+
+def blend(driver: float, controller: float, driver_weight: float) -> float:
+    """By-wire mapping: what reaches the actuator (Sec. III-B, delta_w / tau selection)."""
+    return driver_weight * driver + (1.0 - driver_weight) * controller

@@ -1,0 +1,273 @@
+"""Paper Sec. IV-B: a scripted driver, the supervisor and the NMPC on a plant.
+
+The loop is explicit (acados/do-mpc style): every controller sample it reads
+the plant's V, beta, r, asks the supervisor who drives, runs one RTI step if
+the controller has authority, logs one preallocated row, then steps the plant
+10 times at 1 kHz integrating the NMPC's rates and interpolating the driver.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+
+from controller.equilibrium import EquilibriumSolver
+from controller.errors import StateError
+from controller.nmpc import RtiNmpc
+from controller.supervisor import Mode, Supervisor, blend
+from drift_testbed.loop import LOOP_COLUMNS, CommandIntegrator, nmpc_summary
+from drift_testbed.observer import RunObserver
+from drift_testbed.plant_api import PlanarState
+from drift_testbed.plants import make_plant
+from drift_testbed.recorder import Recorder
+from drift_testbed.scenario import Scenario
+
+MODE_CODE = {Mode.DRIVER: 0.0, Mode.ACTIVE: 1.0, Mode.HANDOVER: 2.0}
+# A run "spun out" when |beta| exceeded this while the car was moving faster than
+# SPIN_MIN_SPEED_MPS: 1 rad (57 deg) is well past any drift the driver can request
+# (|beta_ref| = |kappa_beta| * 3 pi = 1.9 rad only at full lock) and past which
+# neither the plant car nor the model recovers in these tests.
+SPIN_SIDESLIP_RAD = 1.0
+SPIN_MIN_SPEED_MPS = 3.0
+SETTLING_S = 2.0
+
+
+@dataclasses.dataclass
+class DriftResult:
+    recorder: Recorder
+    metrics: dict
+    events: list[tuple[float, str]]
+    qpos: np.ndarray | None
+    interrupted: bool
+
+
+def run_drift(scenario: Scenario, observer: RunObserver | None = None,
+              progress=None) -> DriftResult:
+    """Run a drift scenario to its end (or Ctrl-C) and return logs and metrics."""
+    obs = observer or RunObserver()
+    vp = scenario.vehicle
+    ts = scenario.nmpc.sample_time_s
+    plant = make_plant(scenario)
+    plant.reset(PlanarState(speed_mps=scenario.initial_speed_mps))
+    n_sub = int(round(ts / plant.timestep_s))
+    n_ctrl = int(round(scenario.duration_s / ts))
+    supervisor = Supervisor(scenario.supervisor, vp)
+    nmpc = RtiNmpc(scenario.nmpc, vp) if scenario.supervisor.enabled else None
+    eq_solver = EquilibriumSolver(vp)
+    cmds = CommandIntegrator(scenario.nmpc, 0.0, 0.0)
+    rec = Recorder(LOOP_COLUMNS, n_ctrl + 1)
+    t_plant = np.arange(n_ctrl * n_sub) * plant.timestep_s
+    drv_steer = np.interp(t_plant, scenario.driver.steer_time_s, scenario.driver.steer_wheel_rad)
+    drv_thr = np.interp(t_plant, scenario.driver.throttle_time_s, scenario.driver.throttle_pct)
+    has_qpos = hasattr(plant, "data")
+    qpos = np.full((n_ctrl + 1, plant.model.nq), np.nan) if has_qpos else None
+    events: list[tuple[float, str]] = []
+
+    def event(t, text, level="info"):
+        events.append((round(t, 3), text))
+        obs.on_event(t, text, level)
+
+    obs.on_start(scenario, plant)
+    eq = None
+    interrupted = False
+    t_wall = time.perf_counter()
+    try:
+        for k in range(n_ctrl):
+            t = k * ts
+            v, beta, r = plant.measure()
+            d_steer, d_thr = drv_steer[k * n_sub], drv_thr[k * n_sub]
+            dec = supervisor.update(t, v, beta, r, d_steer, d_thr)
+            if dec.just_activated:
+                cmds.set(d_steer, d_thr)
+                nmpc.reset(np.array([v, beta, r, d_steer, d_thr]),
+                           (dec.speed_ref_mps, dec.sideslip_ref_rad))
+                event(t, f"activated: V_ref = {dec.speed_ref_mps:.2f} m/s, "
+                         f"|r| = {abs(r):.3f} > lambda r_ss,max = "
+                         f"{dec.activation_yaw_rate_radps:.3f} rad/s")
+            if dec.just_deactivated:
+                event(t, "deactivation condition held: handing authority back to the driver")
+            row = {"time_s": t, "speed_mps": v, "sideslip_rad": beta, "yaw_rate_radps": r,
+                   "driver_steer_rad": d_steer, "driver_throttle_pct": d_thr,
+                   "mode": MODE_CODE[dec.mode], "active": float(dec.mode is not Mode.DRIVER),
+                   "yaw_rate_activation_radps": dec.activation_yaw_rate_radps,
+                   "x_m": plant.position_m()[0], "y_m": plant.position_m()[1],
+                   "heading_rad": plant.heading_rad(),
+                   "road_wheel_angle_rad": plant.road_wheel_angle_rad()}
+            u = np.zeros(2)
+            plan = None
+            if dec.mode is not Mode.DRIVER:
+                row.update(speed_ref_mps=dec.speed_ref_mps, sideslip_ref_rad=dec.sideslip_ref_rad)
+                eq = eq_solver.track(dec.speed_ref_mps, dec.sideslip_ref_rad, eq)
+                row["yaw_rate_eq_radps"] = eq.yaw_rate_radps if eq else math.nan
+                try:
+                    nmpc.set_reference(dec.speed_ref_mps, dec.sideslip_ref_rad)
+                    u, info = nmpc.step(np.array([v, beta, r, *cmds.value]))
+                except StateError as exc:
+                    supervisor.abort()
+                    event(t, f"controller aborted, driver has authority: {exc}", "warn")
+                else:
+                    plan = nmpc.predicted_states
+                    row.update(solve_time_ms=info.total_ms, preparation_ms=info.preparation_ms,
+                               feedback_ms=info.feedback_ms, qp_iterations=info.qp_iterations,
+                               qp_failed=float(not info.success), cost=info.cost)
+                    if not info.success:
+                        event(t, f"QP failed (status {info.qp_status}): shifted previous plan "
+                                 "applied", "warn")
+            weight = dec.driver_weight if supervisor.mode is not Mode.DRIVER else 1.0
+            steer_w = blend(d_steer, cmds.steer_wheel_rad, weight)
+            row.update(applied_steer_rad=steer_w,
+                       applied_throttle_pct=blend(d_thr, cmds.throttle_pct, weight))
+            rec.append(row)
+            if qpos is not None:
+                qpos[k] = plant.data.qpos
+            obs.on_step(row, plant, plan, dec.mode.value)
+            controlling = supervisor.mode is not Mode.DRIVER
+            for i in range(n_sub):
+                j = k * n_sub + i
+                if controlling:
+                    cmds.integrate(u, plant.timestep_s)
+                steer_w = blend(drv_steer[j], cmds.steer_wheel_rad, weight)
+                plant.apply(vp.steering_ratio * steer_w, blend(drv_thr[j], cmds.throttle_pct,
+                                                               weight))
+                plant.step()
+            if progress is not None and k % 200 == 0:
+                progress(k / n_ctrl, f"t = {t:5.1f} s  mode = {dec.mode.value}")
+    except KeyboardInterrupt:
+        interrupted = True
+        event(rec.column("time_s")[-1] if rec.rows else 0.0, "interrupted by the user", "warn")
+    except StateError as exc:
+        event(plant.time_s, f"plant stopped: {exc}", "warn")
+    finally:
+        obs.on_end()
+    wall = time.perf_counter() - t_wall
+    metrics = drift_metrics(scenario, rec, wall, events)
+    metrics["interrupted"] = interrupted
+    return DriftResult(rec, metrics, events, qpos[: rec.rows] if qpos is not None else None,
+                       interrupted)
+
+
+def hold_windows(scenario: Scenario, active_span) -> list[list[float]]:
+    """Intervals where the driver's steering table is constant, inside the active span,
+    each trimmed by SETTLING_S at its start (where tracking errors are scored)."""
+    if active_span is None:
+        return []
+    t0, t1 = active_span
+    times, vals = scenario.driver.steer_time_s, scenario.driver.steer_wheel_rad
+    out = []
+    for a, b, va, vb in zip(times, times[1:], vals, vals[1:], strict=False):
+        if va == vb and abs(va) > scenario.supervisor.deactivation_steer_tol_rad:
+            lo, hi = max(a, t0) + SETTLING_S, min(b, t1)
+            if hi > lo:
+                out.append([float(lo), float(hi)])
+    return out
+
+
+def _rms(x) -> float | None:
+    x = np.asarray(x, dtype=float)
+    x = x[np.isfinite(x)]
+    return float(np.sqrt(np.mean(x**2))) if x.size else None
+
+
+def drift_metrics(scenario: Scenario, rec: Recorder, wall_s: float, events) -> dict:
+    t = rec.column("time_s")
+    mode = rec.column("mode")
+    v, beta = rec.column("speed_mps"), rec.column("sideslip_rad")
+    on = mode == MODE_CODE[Mode.ACTIVE]
+    starts = np.flatnonzero(np.diff(np.concatenate([[0], (mode > 0).astype(int)])) == 1)
+    ends = np.flatnonzero(np.diff(np.concatenate([(mode == 1).astype(int), [0]])) == -1)
+    activated = float(t[starts[0]]) if starts.size else None
+    deactivated = None
+    handover = np.flatnonzero(mode == MODE_CODE[Mode.HANDOVER])
+    if handover.size:
+        deactivated = float(t[handover[0]])
+    span = None
+    if activated is not None:
+        span = (activated, float(t[ends[0]]) if ends.size else float(t[-1]))
+    moving = v > SPIN_MIN_SPEED_MPS
+    max_beta = float(np.max(np.abs(beta[moving]))) if moving.any() else 0.0
+    windows = hold_windows(scenario, span)
+    in_hold = np.zeros_like(on)
+    for lo, hi in windows:
+        in_hold |= (t >= lo) & (t <= hi) & on
+    e_beta = beta - rec.column("sideslip_ref_rad")
+    e_v = v - rec.column("speed_ref_mps")
+    sim = float(t[-1] + scenario.nmpc.sample_time_s) if rec.rows else 0.0
+    tail = t >= (t[-1] - 1.0) if rec.rows else np.zeros(0, bool)
+    return {
+        "scenario": scenario.name,
+        "plant": scenario.plant_type if scenario.plant_type == "single-track"
+        else f"mujoco:{scenario.plant_model}",
+        "sim_duration_s": sim,
+        "wall_time_s": wall_s,
+        "real_time_factor": sim / wall_s if wall_s > 0 else None,
+        "controller_enabled": scenario.supervisor.enabled,
+        "activated_at_s": activated,
+        "deactivated_at_s": deactivated,
+        "activations": int(starts.size),
+        "spun_out": bool(max_beta >= SPIN_SIDESLIP_RAD),
+        "max_abs_sideslip_rad": max_beta,
+        "sideslip_rms_error_rad": _rms(e_beta[on]),
+        "speed_rms_error_mps": _rms(e_v[on]),
+        "hold_windows_s": windows,
+        "hold_sideslip_rms_error_rad": _rms(e_beta[in_hold]),
+        "hold_speed_rms_error_mps": _rms(e_v[in_hold]),
+        "final_speed_mps": float(v[-1]) if rec.rows else None,
+        "final_abs_sideslip_rad": float(abs(beta[-1])) if rec.rows else None,
+        "final_abs_yaw_rate_radps": float(np.max(np.abs(rec.column("yaw_rate_radps")[tail])))
+        if rec.rows else None,
+        "nmpc": nmpc_summary(rec.column("solve_time_ms"), rec.column("qp_failed"),
+                             scenario.nmpc.sample_time_s),
+        "events": [{"time_s": te, "text": text} for te, text in events],
+    }
+
+
+def write_drift_outputs(out: Path, scenario: Scenario, result: DriftResult) -> None:
+    from drift_testbed.outputs import write_json
+    from drift_testbed.plots import drift_figures
+
+    out.mkdir(parents=True, exist_ok=True)
+    result.recorder.write_csv(out / "timeseries.csv")
+    write_json(out / "metrics.json", result.metrics)
+    arrays = {"time_s": result.recorder.column("time_s"),
+              "x_m": result.recorder.column("x_m"), "y_m": result.recorder.column("y_m"),
+              "heading_rad": result.recorder.column("heading_rad"),
+              "model_name": np.array(scenario.plant_model)}
+    if result.qpos is not None:
+        arrays["qpos"] = result.qpos
+    np.savez_compressed(out / "states.npz", **arrays)
+    drift_figures(out, scenario, result.recorder)
+
+
+def run_drift_scenario(scenario: Scenario, out: Path, progress=None,
+                       observer: RunObserver | None = None) -> int:
+    import sys
+
+    result = run_drift(scenario, observer=observer, progress=progress)
+    write_drift_outputs(out, scenario, result)
+    m = result.metrics
+    if result.interrupted:
+        print(f"interrupted at t = {m['sim_duration_s']:.2f} s: files written so far are in "
+              f"{out}", file=sys.stderr)
+        return 130
+    if progress is not None:
+        progress.done()
+    act = m["activated_at_s"]
+    print(f"activated at {act if act is None else f'{act:.2f} s'}, deactivated at "
+          f"{m['deactivated_at_s']}, activations {m['activations']}, spun out {m['spun_out']}, "
+          f"hold beta RMS error {m['hold_sideslip_rms_error_rad']}, "
+          f"QP failures {m['nmpc']['qp_failures']}, real-time factor "
+          f"{m['real_time_factor']:.1f}")
+    print(f"wrote {out}/metrics.json, timeseries.csv, states.npz and plots")
+    return 0
+
+
+def closed_loop_real_time_factor(scenario_name: str = "paper-drift") -> float:
+    """The whole scenario (1 kHz plant + 100 Hz NMPC), no outputs written."""
+    from drift_testbed.scenario import load
+
+    result = run_drift(load(scenario_name))
+    return result.metrics["real_time_factor"]
