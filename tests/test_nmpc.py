@@ -1,0 +1,143 @@
+"""RTI NMPC on the nominal single-track plant."""
+
+import math
+
+import numpy as np
+import pytest
+
+from controller.equilibrium import drift_equilibrium
+from controller.errors import ConfigError, StateError
+from controller.nmpc import NmpcSettings, RtiNmpc
+from controller.ocp_reference import IpoptOcp
+from drift_testbed.loop import CommandIntegrator
+from drift_testbed.plant_api import PlanarState
+from drift_testbed.single_track_plant import SingleTrackPlant
+
+REF = (20.0, -0.43)
+
+
+@pytest.fixture(scope="module")
+def nmpc():
+    return RtiNmpc()
+
+
+@pytest.fixture(scope="module")
+def eq():
+    return drift_equilibrium(*REF)
+
+
+def closed_loop(nmpc, x0, seconds):
+    vp = nmpc.vehicle
+    plant = SingleTrackPlant(vp)
+    plant.reset(PlanarState(x0[0], x0[1], x0[2], road_wheel_angle_rad=vp.steering_ratio * x0[3]))
+    cmds = CommandIntegrator(nmpc.settings, x0[3], x0[4])
+    nmpc.reset(np.asarray(x0, float), REF)
+    infos = []
+    for _ in range(int(seconds / 0.01)):
+        u, info = nmpc.step(np.concatenate([plant.measure(), cmds.value]))
+        infos.append(info)
+        for _ in range(10):
+            cmds.integrate(u, 0.001)
+            plant.apply(vp.steering_ratio * cmds.steer_wheel_rad, cmds.throttle_pct)
+            plant.step()
+    return np.concatenate([plant.measure(), cmds.value]), infos
+
+
+def test_holds_the_unstable_equilibrium_under_a_perturbation(nmpc, eq):
+    x0 = eq.state + np.array([0.3, 0.03, -0.03, 0.0, 0.0])
+    x, infos = closed_loop(nmpc, x0, 4.0)
+    assert abs(x[0] - 20.0) < 0.05
+    assert abs(x[1] + 0.43) < 0.005
+    assert abs(x[2] - eq.yaw_rate_radps) < 0.005
+    assert all(i.success for i in infos)
+
+
+def test_unstable_equilibrium_diverges_without_control(eq):
+    plant = SingleTrackPlant()
+    s = eq.state + np.array([0.0, 0.01, 0.0, 0.0, 0.0])
+    plant.reset(PlanarState(s[0], s[1], s[2], road_wheel_angle_rad=0.048 * s[3]))
+    plant.apply(0.048 * s[3], s[4])
+    diverged = False
+    for _ in range(3000):
+        try:
+            plant.step(1)
+        except StateError:
+            diverged = True
+            break
+        if abs(plant.sideslip_rad() + 0.43) > 0.2:
+            diverged = True
+            break
+    assert diverged
+
+
+def test_converges_from_straight_line_start(nmpc, eq):
+    x, infos = closed_loop(nmpc, [15.0, 0.0, 0.0, 0.0, 0.0], 8.0)
+    assert abs(x[0] - 20.0) <= 0.2
+    assert abs(x[1] + 0.43) <= 0.01
+    assert abs(x[2] - eq.yaw_rate_radps) <= 0.01
+    assert sum(not i.success for i in infos) == 0
+
+
+def test_solve_info_is_reported(nmpc, eq):
+    nmpc.reset(eq.state, REF)
+    u, info = nmpc.step(eq.state)
+    assert info.success and info.qp_status == "0"
+    assert info.qp_iterations > 0
+    assert info.preparation_ms > 0 and info.feedback_ms > 0
+    assert math.isfinite(info.cost)
+    assert u.shape == (2,)
+
+
+def test_failed_qp_is_counted_and_falls_back_to_shifted_plan(eq):
+    c = RtiNmpc(NmpcSettings(qp_max_iterations=1, jit=False, horizon_steps=20))
+    c.reset(np.array([15.0, 0.0, 0.0, 0.0, 0.0]), REF)
+    planned = c.predicted_inputs[0].copy()
+    u, info = c.step(np.array([15.0, 0.0, 0.0, 0.0, 0.0]))
+    assert not info.success and info.fallback
+    assert c.failures == 1
+    np.testing.assert_allclose(u, planned)  # the previous (shifted) plan, not the QP step
+    assert np.all(np.isfinite(c.predicted_states))
+
+
+def test_inputs_respect_rate_bounds(nmpc):
+    x, infos = closed_loop(nmpc, [15.0, 0.0, 0.0, 0.0, 0.0], 1.0)
+    s = nmpc.settings
+    u = nmpc.predicted_inputs
+    assert np.all(np.abs(u[:, 0]) <= s.max_steer_rate_radps + 1e-6)
+    assert np.all(np.abs(u[:, 1]) <= s.max_throttle_rate_pctps + 1e-6)
+    X = nmpc.predicted_states
+    assert np.all(np.abs(X[:, 3]) <= s.max_steer_wheel_rad + 1e-6)
+    assert np.all(X[1:-1, 4] >= s.min_stage_throttle_pct - 1e-6)
+
+
+def test_rti_matches_converged_ipopt_at_steady_state(nmpc, eq):
+    nmpc.reset(eq.state, REF)
+    for _ in range(5):
+        u_rti, _ = nmpc.step(eq.state)
+    u_ip, _, _, _, ok = IpoptOcp(nmpc).solve(eq.state, REF)
+    assert ok
+    np.testing.assert_allclose(u_rti, u_ip, atol=1e-4)
+
+
+@pytest.mark.parametrize("state,match", [
+    ([math.nan, 0, 0, 0, 0], "not finite"),
+    ([0.5, 0, 0, 0, 0], "standstill"),
+    ([20, 1.6, 0, 0, 0], "pi/2"),
+    ([20, 0, 0, 0], "5 entries"),
+])
+def test_bad_states_raise(nmpc, state, match):
+    with pytest.raises(StateError, match=match):
+        nmpc.reset(state, REF)
+
+
+def test_bad_reference_raises(nmpc, eq):
+    with pytest.raises(StateError):
+        nmpc.set_reference(math.inf, 0.0)
+
+
+@pytest.mark.parametrize("field,value", [("horizon_steps", 1), ("sample_time_s", 0.0),
+                                         ("weight_normalisation", "cubic"),
+                                         ("max_steer_rate_radps", -1.0), ("horizon_steps", 2.5)])
+def test_bad_settings(field, value):
+    with pytest.raises(ConfigError, match=field):
+        NmpcSettings(**{field: value})

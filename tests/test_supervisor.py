@@ -1,0 +1,112 @@
+"""Supervisor state machine (paper Sec. III-A) and by-wire mapping."""
+
+import math
+
+import pytest
+
+from controller.errors import ConfigError
+from controller.supervisor import (
+    Mode,
+    Supervisor,
+    SupervisorSettings,
+    blend,
+    max_steady_lateral_accel,
+    max_steady_yaw_rate,
+)
+from controller.vehicle import VehicleParams
+
+VP = VehicleParams()
+
+
+def test_rss_max_formula():
+    # no rear force: the rear axle can give mu Fzr laterally -> (a+b)/(a m) mu Fzr > mu g
+    assert max_steady_lateral_accel(VP, 0.0) == pytest.approx(9.81)
+    fx = 6000.0
+    rear = VP.wheelbase_m / (VP.cog_to_front_axle_m * VP.mass_kg) * math.sqrt(
+        VP.static_rear_axle_load_n**2 - fx**2)
+    assert max_steady_lateral_accel(VP, fx) == pytest.approx(min(9.81, rear), rel=1e-3)
+    assert max_steady_yaw_rate(VP, 20.0, -0.3, fx) == pytest.approx(
+        min(9.81, rear) / (20 * math.cos(-0.3)), rel=1e-3)
+    # a motor that out-pulls the tyres leaves a small but finite capacity (never NaN)
+    assert 0 < max_steady_lateral_accel(VP, 3e4) < 2.0
+
+
+def drive(sup, t, v=20.0, beta=0.0, r=0.0, steer=0.0, thr=0.0):
+    return sup.update(t, v, beta, r, steer, thr)
+
+
+def test_activation_needs_full_throttle_and_high_yaw_rate():
+    sup = Supervisor()
+    assert drive(sup, 0.0, r=0.6, steer=2.0, thr=60.0).mode is Mode.DRIVER  # no full throttle
+    assert drive(sup, 0.01, r=0.0, steer=0.0, thr=100.0).mode is Mode.DRIVER  # straight line
+    d = drive(sup, 0.02, v=19.5, r=0.45, steer=2.0, thr=100.0)
+    assert d.mode is Mode.ACTIVE and d.just_activated
+    assert d.speed_ref_mps == 19.5
+    assert d.sideslip_ref_rad == pytest.approx(-0.4)
+    assert d.driver_weight == 0.0
+
+
+def test_right_hand_drift_is_mirrored():
+    sup = Supervisor()
+    d = drive(sup, 0.0, r=-0.45, steer=-2.0, thr=100.0)
+    assert d.mode is Mode.ACTIVE
+    assert d.sideslip_ref_rad == pytest.approx(0.4)
+
+
+def test_speed_reference_frozen_and_sideslip_follows_wheel():
+    sup = Supervisor()
+    drive(sup, 0.0, v=20.0, r=0.5, steer=2.0, thr=100.0)
+    d = drive(sup, 1.0, v=23.0, r=0.5, steer=2.5, thr=100.0)
+    assert d.speed_ref_mps == 20.0
+    assert d.sideslip_ref_rad == pytest.approx(-0.5)
+
+
+def test_deactivation_after_dwell_then_linear_handover():
+    s = SupervisorSettings(deactivation_dwell_s=1.0, handover_time_s=0.5)
+    sup = Supervisor(s)
+    drive(sup, 0.0, r=0.5, steer=2.0, thr=100.0)
+    # calm but sideslip still large: stays active
+    assert drive(sup, 1.0, beta=-0.1).mode is Mode.ACTIVE
+    t = 2.0
+    assert drive(sup, t, beta=0.01).mode is Mode.ACTIVE  # calm starts here
+    assert drive(sup, t + 0.5, beta=0.0).mode is Mode.ACTIVE
+    d = drive(sup, t + 1.0, beta=0.0)
+    assert d.mode is Mode.HANDOVER and d.just_deactivated
+    assert drive(sup, t + 1.25).driver_weight == pytest.approx(0.5)
+    d = drive(sup, t + 1.5)
+    assert d.mode is Mode.DRIVER and d.driver_weight == 1.0
+    assert math.isnan(d.speed_ref_mps)
+
+
+def test_calm_interrupted_restarts_dwell():
+    sup = Supervisor(SupervisorSettings(deactivation_dwell_s=1.0))
+    drive(sup, 0.0, r=0.5, steer=2.0, thr=100.0)
+    drive(sup, 1.0)
+    drive(sup, 1.6, steer=0.5)  # driver steers again
+    assert drive(sup, 2.1).mode is Mode.ACTIVE
+    assert drive(sup, 3.1).mode is Mode.HANDOVER
+
+
+def test_disabled_never_activates():
+    sup = Supervisor(SupervisorSettings(enabled=False))
+    assert drive(sup, 0.0, r=1.0, steer=3.0, thr=100.0).mode is Mode.DRIVER
+
+
+def test_abort_returns_to_driver():
+    sup = Supervisor()
+    drive(sup, 0.0, r=0.5, steer=2.0, thr=100.0)
+    sup.abort()
+    assert drive(sup, 0.01, r=0.0, thr=50.0).mode is Mode.DRIVER
+
+
+def test_blend():
+    assert blend(1.0, 3.0, 1.0) == 1.0
+    assert blend(1.0, 3.0, 0.0) == 3.0
+    assert blend(1.0, 3.0, 0.25) == pytest.approx(2.5)
+
+
+@pytest.mark.parametrize("field,value", [("activation_lambda", 1.5), ("full_throttle_pct", 0.0),
+                                         ("deactivation_dwell_s", -1.0), ("enabled", 1)])
+def test_bad_settings(field, value):
+    with pytest.raises(ConfigError, match=field):
+        SupervisorSettings(**{field: value})
