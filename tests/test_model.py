@@ -32,7 +32,8 @@ def reference_ode(x, u, vp=VP):
     fyf = fiala(alpha_f, vp.front_cornering_stiffness_npr, fzf)
     fyr = fiala(alpha_r, vp.rear_cornering_stiffness_npr, math.sqrt(fzr**2 - fxr**2))
     vdot = (-fyf * math.sin(delta - beta) + fxr * math.cos(beta) + fyr * math.sin(beta)) / m
-    bdot = (fyf * math.cos(delta - beta) - fxr * math.sin(beta) + fyr * math.cos(beta)) / (m * v) - r
+    lat = fyf * math.cos(delta - beta) - fxr * math.sin(beta) + fyr * math.cos(beta)
+    bdot = lat / (m * v) - r
     rdot = (a * fyf * math.cos(delta) - b * fyr) / iz
     return np.array([vdot, bdot, rdot, u[0], u[1]])
 

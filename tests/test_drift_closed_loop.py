@@ -1,0 +1,75 @@
+"""Paper Sec. IV-B on the MuJoCo plant (nominal parameters), full scenarios.
+
+Each scenario runs once per module (~1-15 s wall each at 5-15x real time).
+"""
+
+import numpy as np
+import pytest
+
+from drift_testbed.drift_run import run_drift
+from drift_testbed.scenario import load
+
+
+_RUNS = {}
+
+
+def _run(name):
+    if name not in _RUNS:
+        _RUNS[name] = run_drift(load(name))
+    return _RUNS[name]
+
+
+@pytest.fixture(scope="module")
+def results():
+    return lambda name: _run(name).metrics
+
+
+@pytest.fixture(scope="module")
+def recorders():
+    return lambda name: _run(name).recorder
+
+
+@pytest.mark.parametrize("name", ["straight-full-throttle", "normal-cornering"])
+def test_no_activation_in_normal_driving(results, name):
+    m = results(name)
+    assert m["activations"] == 0
+    assert m["activated_at_s"] is None
+    assert not m["spun_out"]
+
+
+def test_no_assist_spins_out(results):
+    m = results("no-assist")
+    assert m["activations"] == 0
+    assert m["spun_out"]
+
+
+@pytest.mark.parametrize("name", ["paper-drift", "paper-drift-right"])
+def test_assisted_drift_activates_holds_and_releases(results, name):
+    m = results(name)
+    assert m["activations"] == 1
+    assert 5.0 <= m["activated_at_s"] <= 5.3  # within 0.3 s of the full-throttle step
+    assert not m["spun_out"]
+    assert m["max_abs_sideslip_rad"] > 0.1  # it really drifted
+    assert m["deactivated_at_s"] is not None and m["deactivated_at_s"] > 33.0  # wheel centred
+    # every QP failure is counted and reported as an event; none may be silent
+    failures = [e for e in m["events"] if e["text"].startswith("QP failed")]
+    assert len(failures) == m["nmpc"]["qp_failures"]
+
+
+@pytest.mark.parametrize("name", ["paper-drift", "paper-drift-right"])
+def test_car_drives_straight_after_release(results, recorders, name):
+    m = results(name)
+    rec = recorders(name)
+    t = rec.column("time_s")
+    # after the handover (1 s) and before the driver resumes at 43 s
+    window = (t > m["deactivated_at_s"] + 1.0) & (t < 43.0)
+    assert window.sum() > 100
+    assert np.max(np.abs(rec.column("sideslip_rad")[window])) < 0.03
+    assert np.max(np.abs(rec.column("yaw_rate_radps")[window])) < 0.05
+    assert np.all(rec.column("mode")[window] == 0)
+
+
+@pytest.mark.parametrize("name", ["paper-drift", "paper-drift-right"])
+def test_assisted_drift_tracks_sideslip_reference(results, name):
+    m = results(name)
+    assert m["hold_sideslip_rms_error_rad"] <= 0.05
