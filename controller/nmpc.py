@@ -56,6 +56,7 @@ QP_TOLERANCE = 1e-6
 # keep one bad measurement from throwing the prediction off.
 DISTURBANCE_LIMIT = np.array([5.0, 2.0, 5.0])
 WEIGHT_NORMALISATIONS = ("squared", "literal")
+QP_MODES = ("robust", "balance", "speed", "speed_abs")  # HPIPM's solver modes
 
 
 @dataclasses.dataclass(frozen=True)
@@ -76,6 +77,8 @@ class NmpcSettings:
     | weight_normalisation | - | "literal": w = num / max; "squared": w = num / max^2 (README) |
     | integrator_substeps | - | ERK4 steps per shooting interval |
     | qp_max_iterations | - | HPIPM iteration cap (cap reached = failed solve) |
+    | qp_mode | - | HPIPM mode: robust, balance, speed, speed_abs |
+    | qp_warm_start | - | start HPIPM from the previous sample's multipliers |
     | jit | - | compile the preparation Function with the C compiler (about 10x faster) |
     | disturbance_observer | - | offset-free extension (not in the paper), see README |
     | disturbance_filter_time_s | s | time constant of the disturbance estimate |
@@ -106,6 +109,8 @@ class NmpcSettings:
     weight_normalisation: str = "squared"
     integrator_substeps: int = 1
     qp_max_iterations: int = 50
+    qp_mode: str = "robust"
+    qp_warm_start: bool = False
     jit: bool = True
     # Not in the paper (README): offset-free NMPC. A constant disturbance on
     # [dV/dt, dbeta/dt, dr/dt], estimated from the one-step prediction error, is
@@ -130,6 +135,8 @@ class NmpcSettings:
                 "min_stage_throttle_pct", "must be < max_throttle_pct")
         require(self.min_terminal_throttle_pct < self.max_throttle_pct, self,
                 "min_terminal_throttle_pct", "must be < max_throttle_pct")
+        require(self.qp_mode in QP_MODES, self, "qp_mode",
+                f"must be one of {QP_MODES}, got {self.qp_mode!r}")
         require(self.weight_normalisation in WEIGHT_NORMALISATIONS, self, "weight_normalisation",
                 f"must be one of {WEIGHT_NORMALISATIONS}, got {self.weight_normalisation!r}")
 
@@ -198,6 +205,7 @@ class RtiNmpc:
         self._qp = None
         self.disturbance = np.zeros(3)
         self._last = None  # (measured state, applied u0) of the previous sample
+        self._duals = None
 
     # ------------------------------------------------------------------ build
     def _build_qp_functions(self) -> None:
@@ -260,7 +268,8 @@ class RtiNmpc:
         opts = {}
         if s.jit:
             # 'shell' calls the system C compiler once at start-up (a few seconds)
-            opts = {"jit": True, "compiler": "shell", "jit_cleanup": True,
+            # cleanup is left to _jit_directory: CasADi would warn at exit after rmtree
+            opts = {"jit": True, "compiler": "shell", "jit_cleanup": False,
                     "jit_options": {"flags": ["-O2"], "directory": _jit_directory()}}
         self._prepare_fn = ca.Function("rti_preparation", [X, U, ref, dist],
                                        [a_qp, rhs, g, cost], opts)
@@ -281,7 +290,9 @@ class RtiNmpc:
         opts = {
             "N": n, "nx": [NX] * (n + 1), "nu": [NU] * n + [0], "ng": [0] * (n + 1),
             "error_on_fail": False,
-            "hpipm": {"iter_max": self.settings.qp_max_iterations, "mode": "robust",
+            "hpipm": {"iter_max": self.settings.qp_max_iterations,
+                      "mode": self.settings.qp_mode,
+                      "warm_start": int(self.settings.qp_warm_start),
                       "res_g_max": QP_TOLERANCE, "res_b_max": QP_TOLERANCE,
                       "res_d_max": QP_TOLERANCE, "res_m_max": QP_TOLERANCE},
         }
@@ -306,6 +317,7 @@ class RtiNmpc:
         x0 = self._checked_state(state)
         self.disturbance = np.zeros(3)
         self._last = None
+        self._duals = None
         self._U = np.zeros((NU, self.n))
         self._X = self._simulate(x0, self._U)
         self.set_reference(*reference)
@@ -346,11 +358,17 @@ class RtiNmpc:
         dx0 = (x0 - self._X[:, 0]) / STATE_SCALE
         lbx[:NX] = dx0
         ubx[:NX] = dx0
+        warm = {}
+        if self.settings.qp_warm_start and self._duals is not None:
+            # the step of the next QP is small after the shift: primal 0, previous duals
+            warm = {"x0": np.zeros(self._nw), "lam_x0": self._duals[0],
+                    "lam_a0": self._duals[1]}
         sol = self._solver(h=self._h, g=qp["g"], a=qp["a"], lba=qp["lba"], uba=qp["uba"],
-                           lbx=lbx, ubx=ubx)
+                           lbx=lbx, ubx=ubx, **warm)
         stats = self._solver.stats()
         dw = np.asarray(sol["x"]).ravel() * self._scale
         ok = bool(stats.get("success", False)) and bool(np.all(np.isfinite(dw)))
+        self._duals = (sol["lam_x"], sol["lam_a"]) if ok else None
         self.solves += 1
         if ok:
             self._X += np.concatenate([dw[:-NX].reshape(self.n, NX + NU)[:, :NX].T,
