@@ -18,7 +18,7 @@ COMMAND_MODULES = [
     "run",
     "equilibrium",
     "bench",
-
+    "replay",
     "model_info",
     "plant_check",
 ]

@@ -40,6 +40,7 @@ BODY_AXIS_M = 3.0
 DEFAULT_SCENE_EVERY = 4  # 25 Hz 3D scene at the 100 Hz controller rate
 DEFAULT_FLUSH_EVERY = 50  # 0.5 s of samples per send_columns batch
 TRAIL_CHUNK_S = 5.0
+SPAWN_PORT = 9876  # the viewer's default gRPC port
 
 # (entity path, row key, series name, colour): one entity per series so that
 # every line can be found, hidden and restyled by name in the viewer
@@ -141,7 +142,9 @@ def blueprint():
     )
 
 
-def _check_viewer_reachable(url: str) -> None:
+def _check_viewer_reachable(url: str, failure: str | None = None) -> None:
+    """gRPC sinks connect lazily and retry forever: without this check a run with a
+    wrong URL would log into the void without a word."""
     parsed = urllib.parse.urlparse(url.replace("rerun+", "", 1))
     host, port = parsed.hostname, parsed.port
     if not host or not port:
@@ -149,7 +152,8 @@ def _check_viewer_reachable(url: str) -> None:
     try:
         socket.create_connection((host, port), timeout=2.0).close()
     except OSError as exc:
-        raise ConfigError(f"--connect {url}: no Rerun viewer reachable ({exc})") from None
+        raise ConfigError(f"{failure or f'--connect {url}: no Rerun viewer reachable'} "
+                          f"({exc.strerror or exc})") from None
 
 
 def open_recording(record: str | Path | None = None, spawn: bool = False,
@@ -159,27 +163,38 @@ def open_recording(record: str | Path | None = None, spawn: bool = False,
     Raises ConfigError (one line) if rerun is missing or a sink cannot be opened.
     """
     rr = _rr()
-    sinks = []
     if record is not None:
         path = Path(record)
         if not path.parent.is_dir():
             raise ConfigError(f"--record {path}: folder {path.parent} does not exist")
-        sinks.append(rr.FileSink(str(path)))
+        try:
+            # checked here: a FileSink that cannot write fails only inside set_sinks,
+            # after the stream has buffered data it would then drop with a warning
+            path.open("ab").close()
+        except OSError as exc:
+            raise ConfigError(f"--record {path}: cannot write: {exc.strerror}") from None
+    rec = None
     try:
+        sinks = [rr.FileSink(str(record))] if record is not None else []
+        rec = rr.RecordingStream(APP_ID, make_default=False, make_thread_default=False)
         if spawn:
-            # spawn only starts the viewer; it is one more gRPC sink next to the file
-            rr.spawn(connect=False, hide_welcome_screen=True)
-            connect = connect or "rerun+http://127.0.0.1:9876/proxy"
+            # only start the viewer (it waits up to ~6 s for the port); it becomes one
+            # more gRPC sink next to the file
+            rec.spawn(port=SPAWN_PORT, connect=False, hide_welcome_screen=True)
+            url = f"rerun+http://127.0.0.1:{SPAWN_PORT}/proxy"
+            _check_viewer_reachable(url, "the spawned Rerun viewer did not start (no display?)")
+            sinks.append(rr.GrpcSink(url))
         if connect is not None:
             _check_viewer_reachable(connect)
             sinks.append(rr.GrpcSink(connect))
-        rec = rr.RecordingStream(APP_ID, make_default=False, make_thread_default=False)
+        rec.set_sinks(*sinks, default_blueprint=blueprint())
         if recording_name:
             rec.send_recording_name(recording_name)
-        rec.set_sinks(*sinks, default_blueprint=blueprint())
-    except ConfigError:
-        raise
     except Exception as exc:  # rerun raises plain RuntimeError/OSError variants
+        if rec is not None:
+            rec.disconnect()
+        if isinstance(exc, ConfigError):
+            raise
         raise ConfigError(f"rerun could not start: {type(exc).__name__}: {exc}") from None
     return rec
 

@@ -1,0 +1,27 @@
+"""`drift-testbed replay DIR --record FILE.rrd`: a Rerun recording from a finished run's files."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+
+def register(sub) -> None:
+    p = sub.add_parser("replay", help="build a Rerun recording (.rrd) from a finished run folder")
+    p.add_argument("run_dir", type=Path, metavar="DIR",
+                   help="folder written by `drift-testbed run` (timeseries.csv, states.npz)")
+    p.add_argument("--record", type=Path, default=None, metavar="FILE.rrd",
+                   help="recording to write (default: DIR/recording.rrd)")
+    p.add_argument("--scene-every", type=int, default=None, metavar="N",
+                   help="log the 3D scene every N-th controller sample (default 4)")
+    p.set_defaults(func=main)
+
+
+def main(args) -> int:
+    from drift_testbed.rerun_log import DEFAULT_SCENE_EVERY, replay
+
+    out = args.record or args.run_dir / "recording.rrd"
+    summary = replay(args.run_dir, out, scene_every=args.scene_every or DEFAULT_SCENE_EVERY)
+    car = "3D car from states.npz" if summary["has_car"] else "no qpos in states.npz: no 3D car"
+    print(f"wrote {out}: {summary['samples']} samples, {summary['scene_frames']} scene frames, "
+          f"{summary['events']} events ({car}; no NMPC prediction or wheel slips in replays)")
+    return 0

@@ -1,0 +1,243 @@
+"""Rerun recordings: written by a real run, read back with rerun's own reader."""
+
+from __future__ import annotations
+
+import csv
+import math
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from controller.errors import ConfigError
+from drift_testbed import cli, rerun_log
+from drift_testbed.loop import LOOP_COLUMNS
+from drift_testbed.mujoco_plant import MujocoPlant
+from drift_testbed.plant_api import PlanarState
+from drift_testbed.rrd_reader import read_rrd
+
+# activation happens at 5 s in paper-drift: 6 s gives driver and active samples
+RUN_S = 6.0
+SCENE_EVERY = rerun_log.DEFAULT_SCENE_EVERY
+BODIES = ["chassis", "fl_wheel", "fr_wheel", "rl_wheel", "rr_wheel"]
+
+
+def _read_csv(path):
+    with open(path, newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    return {k: np.array([float(r[k]) if r[k] != "" else np.nan for r in rows])
+            for k in rows[0]}
+
+
+@pytest.fixture(scope="module")
+def recorded_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("run")
+    rrd = out / "run.rrd"
+    code = cli.main(["run", "paper-drift", "--out", str(out), "--record", str(rrd), "--quiet",
+                     "--set", f"duration_s={RUN_S}"])
+    assert code == 0
+    return out, _read_csv(out / "timeseries.csv"), read_rrd(rrd)
+
+
+def test_recording_has_the_documented_entities(recorded_run):
+    _, _, rec = recorded_run
+    expected = set(rerun_log.series_paths()) | {f"world/car/{b}" for b in BODIES} | {
+        "world", "world/ground", "world/car_state/velocity", "world/car_state/body_x_axis",
+        "world/nmpc/predicted_path", "world/cog_trail/recent", "world/cog_trail/chunk_0000",
+        "phase_plane/beta_r/state", "phase_plane/beta_r/equilibrium",
+        "phase_plane/beta_r/trajectory/recent", "events",
+    } | {f"timeseries/wheel_load/{c}" for c in rerun_log.CORNERS}
+    assert expected <= rec.entity_paths
+    # geometry comes from the compiled model: the MJCF's visual geoms, not collision ones
+    assert "world/car/chassis/body_lower" in rec.entity_paths
+    assert "world/car/fl_wheel/fl_tyre_visual" in rec.entity_paths
+    assert not any("collision" in p or p.endswith("_tyre") for p in rec.entity_paths)
+    _, half = rec.rows("world/car/chassis/body_lower", "Boxes3D:half_sizes")
+    np.testing.assert_allclose(half[0][0], [2.35, 0.9, 0.35], rtol=1e-6)
+    _, lengths = rec.rows("world/car/rl_wheel/rl_tyre_visual", "Cylinders3D:lengths")
+    assert lengths[0][0] == pytest.approx(0.22, rel=1e-6)
+
+
+def test_time_series_match_timeseries_csv(recorded_run):
+    _, ts, rec = recorded_run
+    n = len(ts["time_s"])
+    assert n == round(RUN_S / 0.01)
+    for path, key, _name, _color in rerun_log.SERIES:
+        t, v = rec.scalars(path)
+        assert len(t) == n, path
+        np.testing.assert_allclose(t, ts["time_s"], atol=1e-9, err_msg=path)
+        np.testing.assert_allclose(v, ts[key], rtol=1e-7, atol=1e-12, equal_nan=True,
+                                   err_msg=path)
+    # the run did activate, so the NMPC series are not all empty
+    assert np.isfinite(ts["solve_time_ms"]).any() and not np.isfinite(ts["solve_time_ms"]).all()
+
+
+def test_scene_is_sampled_every_fourth_sample_and_follows_qpos(recorded_run):
+    out, ts, rec = recorded_run
+    n = len(ts["time_s"])
+    frames = math.ceil(n / SCENE_EVERY)
+    scene_t = ts["time_s"][::SCENE_EVERY]
+    for body in BODIES:
+        t, _ = rec.rows(f"world/car/{body}", "Transform3D:translation")
+        assert len(t) == frames, body
+        np.testing.assert_allclose(t, scene_t, atol=1e-9)
+    qpos = np.load(out / "states.npz")["qpos"][::SCENE_EVERY]
+    _, trans = rec.rows("world/car/chassis", "Transform3D:translation")
+    _, quat = rec.rows("world/car/chassis", "Transform3D:quaternion")
+    # the chassis carries the free joint: its pose is qpos[0:7], quaternion w-first there
+    np.testing.assert_allclose(np.array(trans).reshape(-1, 3), qpos[:, :3], atol=1e-4)
+    np.testing.assert_allclose(np.array(quat).reshape(-1, 4), qpos[:, [4, 5, 6, 3]], atol=1e-5)
+    for group, _field, _unit in rerun_log.SLIP_SERIES:
+        t, _ = rec.scalars(f"{group}/rl")
+        assert len(t) == frames
+    loads = np.column_stack([rec.scalars(f"timeseries/wheel_load/{c}")[1]
+                             for c in rerun_log.CORNERS])
+    # four tyres carry the whole car (1937 kg) on average
+    assert np.median(loads.sum(axis=1)) == pytest.approx(1937 * 9.81, rel=0.05)
+
+
+def test_predicted_path_only_while_the_nmpc_plans(recorded_run):
+    _, ts, rec = recorded_run
+    t, strips = rec.rows("world/nmpc/predicted_path", "LineStrips3D:strips")
+    planned = np.isfinite(ts["solve_time_ms"][::SCENE_EVERY])
+    assert [len(s) for s in strips] == [int(p) for p in planned]
+    first = np.flatnonzero(planned)[0]
+    path = np.array(strips[first][0])
+    k = first * SCENE_EVERY
+    # it starts at the CoG and runs over the whole horizon
+    np.testing.assert_allclose(path[0, :2], [ts["x_m"][k], ts["y_m"][k]], atol=1e-3)
+    assert len(path) > 10 and np.linalg.norm(path[-1, :2] - path[0, :2]) > 5.0
+
+
+def test_events_are_text_log_entries(recorded_run):
+    _, ts, rec = recorded_run
+    t, text = rec.rows("events", "TextLog:text")
+    assert any(s[0].startswith("activated") for s in text)
+    on = ts["time_s"][np.flatnonzero(ts["active"] == 1)[0]]
+    assert t[[s[0].startswith("activated") for s in text].index(True)] == pytest.approx(on)
+
+
+@pytest.mark.skipif(shutil.which("rerun") is None, reason="rerun CLI not on PATH")
+def test_rerun_verifies_the_file(recorded_run):
+    out, _, _ = recorded_run
+    res = subprocess.run(["rerun", "rrd", "verify", str(out / "run.rrd")],
+                         capture_output=True, text=True, timeout=60)
+    assert res.returncode == 0, res.stderr
+
+
+def test_replay_rebuilds_the_recording(recorded_run, tmp_path, capsys):
+    out, ts, live = recorded_run
+    rrd = tmp_path / "replay.rrd"
+    assert cli.main(["replay", str(out), "--record", str(rrd)]) == 0
+    assert f"{len(ts['time_s'])} samples" in capsys.readouterr().out
+    rep = read_rrd(rrd)
+    for path, key, _n, _c in rerun_log.SERIES:
+        # from the csv (9 significant digits), so equal to it, not to the live floats
+        np.testing.assert_array_equal(rep.scalars(path)[1], ts[key], err_msg=path)
+        np.testing.assert_allclose(rep.scalars(path)[1], live.scalars(path)[1], rtol=1e-8,
+                                   equal_nan=True, err_msg=path)
+    _, live_pose = live.rows("world/car/fr_wheel", "Transform3D:quaternion")
+    _, rep_pose = rep.rows("world/car/fr_wheel", "Transform3D:quaternion")
+    # the wheel (steer and spin) is posed from qpos alone, as in the live run
+    np.testing.assert_allclose(np.array(rep_pose), np.array(live_pose), atol=1e-5)
+    # a finished run does not keep the plans: only empty rows, which the reader drops
+    assert "world/nmpc/predicted_path" not in rep.entity_paths
+    assert not any(p.startswith("timeseries/wheel_") for p in rep.entity_paths)
+    _, text = rep.rows("events", "TextLog:text")
+    assert any(s[0].startswith("activated") for s in text)
+
+
+def test_replay_of_a_folder_without_a_run_is_one_line(tmp_path, capsys):
+    assert cli.main(["replay", str(tmp_path), "--record", str(tmp_path / "x.rrd")]) == 2
+    err = capsys.readouterr().err
+    assert "timeseries.csv not found" in err and err.count("\n") == 1
+
+
+# --- without a closed loop: scripted inputs on the plant ---------------------------------------
+
+def _scripted(observer, seconds=1.0):
+    """Steps the plant with a steering sine at 100 Hz and reports like drift_run does."""
+    plant = MujocoPlant()
+    plant.reset(PlanarState(speed_mps=15.0))
+    if observer is not None:
+        observer.on_start(None, plant)
+    for k in range(round(seconds / 0.01)):
+        t = k * 0.01
+        steer = 0.05 * math.sin(math.pi * t)
+        row = dict.fromkeys(LOOP_COLUMNS, math.nan)
+        row.update(time_s=t, speed_mps=plant.speed_mps(), sideslip_rad=plant.sideslip_rad(),
+                   yaw_rate_radps=plant.yaw_rate_radps(), mode=0.0, active=0.0,
+                   x_m=plant.position_m()[0], y_m=plant.position_m()[1],
+                   heading_rad=plant.heading_rad())
+        if observer is not None:
+            observer.on_step(row, plant, None, "driver")
+        plant.apply(steer, 30.0)
+        plant.step(10)
+    if observer is not None:
+        observer.on_end()
+    return np.array(plant.data.qpos), np.array(plant.data.qvel)
+
+
+def test_observer_does_not_change_the_run(tmp_path):
+    # wheel slips need mj_forward; done on the plant's own MjData it would change the
+    # actuator velocity the motor map reads on the next step
+    plain = _scripted(None)
+    obs = rerun_log.make_observer(record=tmp_path / "s.rrd", scene_every=1)
+    logged = _scripted(obs)
+    assert obs.failed is None and obs.scene_frames == 100
+    np.testing.assert_array_equal(plain[0], logged[0])
+    np.testing.assert_array_equal(plain[1], logged[1])
+
+
+def test_no_mode_means_no_observer():
+    assert rerun_log.make_observer() is None
+    assert rerun_log.make_observer(record=None, spawn=False, connect=None) is None
+
+
+def test_rerun_missing_is_a_clear_error(monkeypatch, tmp_path):
+    monkeypatch.setitem(sys.modules, "rerun", None)  # import rerun raises ImportError
+    with pytest.raises(ConfigError, match=r"needs rerun-sdk \(pip install"):
+        rerun_log.make_observer(record=tmp_path / "x.rrd")
+
+
+def test_rerun_failing_to_start_is_a_clear_error(monkeypatch, tmp_path):
+    import rerun
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("sink exploded")
+
+    monkeypatch.setattr(rerun, "FileSink", broken)
+    with pytest.raises(ConfigError, match="rerun could not start: RuntimeError: sink exploded"):
+        rerun_log.make_observer(record=tmp_path / "x.rrd")
+    with pytest.raises(ConfigError, match="does not exist"):
+        rerun_log.make_observer(record=tmp_path / "missing" / "x.rrd")
+    # port 9 (discard) is closed here: nothing listens, so nothing would be shown
+    with pytest.raises(ConfigError, match="no Rerun viewer reachable"):
+        rerun_log.make_observer(connect="rerun+http://127.0.0.1:9/proxy")
+
+
+def test_failure_while_logging_stops_logging_not_the_run(tmp_path, capsys):
+    obs = rerun_log.make_observer(record=tmp_path / "s.rrd", flush_every=10)
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("disk full")
+
+    obs.rec.send_columns = broken
+    qpos, _ = _scripted(obs, seconds=0.5)
+    assert np.isfinite(qpos).all()
+    assert obs.failed == "RuntimeError: disk full"
+    err = capsys.readouterr().err
+    assert err.count("rerun: logging stopped after an error: RuntimeError: disk full") == 1
+
+
+def test_run_without_rerun_still_writes_its_outputs(monkeypatch, tmp_path, capsys):
+    monkeypatch.setitem(sys.modules, "rerun", None)
+    code = cli.main(["run", "paper-drift", "--out", str(tmp_path), "--record",
+                     str(tmp_path / "run.rrd"), "--quiet", "--set", "duration_s=0.5"])
+    assert code == 0
+    assert "Rerun logging disabled" in capsys.readouterr().err
+    assert not (tmp_path / "run.rrd").exists()
+    for name in ("timeseries.csv", "metrics.json", "states.npz"):
+        assert (tmp_path / name).is_file(), name
