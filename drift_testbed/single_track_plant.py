@@ -4,10 +4,18 @@ Used for the paper's Sec. IV-A experiment (perfect model knowledge) and to
 separate parameter mismatch from model mismatch in robustness studies. The
 dynamics come from controller.model (one source of truth); the pose (x, y,
 heading) is integrated alongside so trajectories can be drawn.
+
+Plant-side perturbations (SingleTrackPlantParams: friction, mass, yaw inertia,
+CoG position, motor torque, sensor noise and latency) change only the
+VehicleParams this plant integrates (plant_vehicle()); the controller keeps
+the scenario's [vehicle], so a sweep on this plant measures pure parameter
+mismatch, and the same sweep on the MuJoCo plant adds the model mismatch.
+With every field at its default the plant is the nominal model, bit for bit.
 """
 
 from __future__ import annotations
 
+import collections
 import dataclasses
 import math
 
@@ -15,7 +23,7 @@ import casadi as ca
 import numpy as np
 
 from controller.errors import StateError
-from controller.model import MIN_SPEED_MPS, planar_dynamics, rk4_step
+from controller.model import MIN_SPEED_MPS, planar_dynamics, rk4_step, tyre_forces
 from controller.validation import check_fields, require
 from controller.vehicle import VehicleParams
 from drift_testbed.plant_api import PlanarState, Plant
@@ -26,23 +34,121 @@ class SingleTrackPlantParams:
     """| field | unit | meaning |
     | --- | --- | --- |
     | timestep_s | s | integration step (paper: 1 kHz) |
+    | friction_scale | - | multiplies the tyre-road mu of both axles |
+    | front_friction_scale, rear_friction_scale | - | extra factor per axle |
+    | mass_scale | - | multiplies m and I_zz (like the MuJoCo plant's, CoG unchanged) |
+    | yaw_inertia_scale | - | extra I_zz factor on top of mass_scale |
+    | cog_shift_m | m | CoG moved forward (+) / rearward (-): a -= shift, b += shift |
+    | motor_torque_scale | - | multiplies the throttle -> torque map (peak torque and power) |
+    | noise_speed_mps, noise_sideslip_rad, noise_yaw_rate_radps | as named | std of white
+      noise added by measure() |
+    | latency_s | s | age of the samples returned by measure() |
+    | seed | - | noise seed (same seed, same trajectory) |
+
+    Same names, units and meaning as drift_testbed.mujoco_params.MujocoPlantParams,
+    so one perturbation applies to either plant. The cornering stiffnesses stay
+    at the nominal values (they are tyre properties); the axle friction limits
+    mu F_z follow mass and CoG through the static axle loads.
     """
 
     timestep_s: float = 0.001
+    friction_scale: float = 1.0
+    front_friction_scale: float = 1.0
+    rear_friction_scale: float = 1.0
+    mass_scale: float = 1.0
+    yaw_inertia_scale: float = 1.0
+    cog_shift_m: float = 0.0
+    motor_torque_scale: float = 1.0
+    noise_speed_mps: float = 0.0
+    noise_sideslip_rad: float = 0.0
+    noise_yaw_rate_radps: float = 0.0
+    latency_s: float = 0.0
+    seed: int = 0
 
     def __post_init__(self) -> None:
         check_fields(self)
         require(0 < self.timestep_s <= 0.01, self, "timestep_s", "must be in (0, 0.01]")
+        # Same bounds as MujocoPlantParams so a sweep valid on one plant is valid on both.
+        for name in ("friction_scale", "front_friction_scale", "rear_friction_scale"):
+            require(0 < getattr(self, name) <= 3.0, self, name, "must be in (0, 3]")
+        require(0.2 <= self.mass_scale <= 5.0, self, "mass_scale", "must be in [0.2, 5]")
+        require(self.yaw_inertia_scale > 0, self, "yaw_inertia_scale", "must be > 0")
+        require(abs(self.cog_shift_m) <= 0.5, self, "cog_shift_m", "must be within +/- 0.5 m")
+        # MotorParams needs positive limits, so unlike the MuJoCo plant 0 is not allowed.
+        require(self.motor_torque_scale > 0, self, "motor_torque_scale", "must be > 0")
+        for name in ("noise_speed_mps", "noise_sideslip_rad", "noise_yaw_rate_radps",
+                     "latency_s"):
+            require(getattr(self, name) >= 0, self, name, "must be >= 0")
+        require(self.latency_s <= 1.0, self, "latency_s", "must be <= 1 s")
+        require(self.seed >= 0, self, "seed", "must be >= 0")
 
 
-def _pose_step_function(vp: VehicleParams, h: float) -> ca.Function:
+def plant_vehicle(nominal: VehicleParams, params: SingleTrackPlantParams
+                  ) -> tuple[VehicleParams, VehicleParams]:
+    """(front-axle, rear-axle) VehicleParams the plant integrates.
+
+    They differ only in friction_coefficient (per-axle friction); with equal front
+    and rear scales both are the same object. Every factor is exact at its default
+    (x * 1.0 == x, a - 0.0 == a), so default params reproduce `nominal`'s values.
+    """
+    p = params
+    # min(T, P / w) scales linearly when both limits do: the whole map is scaled.
+    motor = dataclasses.replace(nominal.motor,
+                                peak_torque_nm=nominal.motor.peak_torque_nm * p.motor_torque_scale,
+                                peak_power_w=nominal.motor.peak_power_w * p.motor_torque_scale)
+    mu = nominal.friction_coefficient * p.friction_scale
+    front = dataclasses.replace(
+        nominal,
+        mass_kg=nominal.mass_kg * p.mass_scale,
+        yaw_inertia_kgm2=nominal.yaw_inertia_kgm2 * p.mass_scale * p.yaw_inertia_scale,
+        cog_to_front_axle_m=nominal.cog_to_front_axle_m - p.cog_shift_m,
+        cog_to_rear_axle_m=nominal.cog_to_rear_axle_m + p.cog_shift_m,
+        friction_coefficient=mu * p.front_friction_scale,
+        motor=motor,
+    )
+    if p.rear_friction_scale == p.front_friction_scale:
+        return front, front
+    return front, dataclasses.replace(front, friction_coefficient=mu * p.rear_friction_scale)
+
+
+def split_friction_dynamics(speed, sideslip, yaw_rate, road_wheel_angle, rear_force_demand,
+                            vp_front: VehicleParams, vp_rear: VehicleParams):
+    """controller.model.planar_dynamics with the front tyre forces from vp_front and the
+    rear ones from vp_rear (they may differ only in friction_coefficient).
+
+    The equations of motion are those of planar_dynamics (eqs. 1a-1c); a test checks
+    that both agree when vp_front is vp_rear, so this copy cannot drift silently.
+    """
+    fyf = tyre_forces(speed, sideslip, yaw_rate, road_wheel_angle, rear_force_demand,
+                      vp_front)[0]
+    _, fyr, fxr, _, _ = tyre_forces(speed, sideslip, yaw_rate, road_wheel_angle,
+                                    rear_force_demand, vp_rear)
+    vp = vp_rear
+    m, iz = vp.mass_kg, vp.yaw_inertia_kgm2
+    a, b = vp.cog_to_front_axle_m, vp.cog_to_rear_axle_m
+    d, beta = road_wheel_angle, sideslip
+    v = ca.fmax(speed, MIN_SPEED_MPS)
+    v_dot = (-fyf * ca.sin(d - beta) + fxr * ca.cos(beta) + fyr * ca.sin(beta)) / m
+    lateral = fyf * ca.cos(d - beta) - fxr * ca.sin(beta) + fyr * ca.cos(beta)
+    beta_dot = lateral / (m * v) - yaw_rate
+    r_dot = (a * fyf * ca.cos(d) - b * fyr) / iz
+    return ca.vertcat(v_dot, beta_dot, r_dot)
+
+
+def _pose_step_function(vp: VehicleParams, h: float,
+                        vp_front: VehicleParams | None = None) -> ca.Function:
+    """One RK4 step of [V, beta, r, x, y, psi]; vp_front (if not vp) sets the front mu."""
     s = ca.SX.sym("s", 6)  # V, beta, r, x, y, psi
     cmd = ca.SX.sym("cmd", 2)  # road-wheel angle, throttle %
+    split = vp_front is not None and vp_front is not vp
 
     def f(s, cmd):
         v, beta, r, psi = s[0], s[1], s[2], s[5]
         fxr = vp.motor.rear_force_n(cmd[1], v)
-        dyn = planar_dynamics(v, beta, r, cmd[0], fxr, vp)
+        if split:
+            dyn = split_friction_dynamics(v, beta, r, cmd[0], fxr, vp_front, vp)
+        else:
+            dyn = planar_dynamics(v, beta, r, cmd[0], fxr, vp)
         return ca.vertcat(dyn, v * ca.cos(psi + beta), v * ca.sin(psi + beta), r)
 
     return ca.Function("single_track_step", [s, cmd], [rk4_step(f, s, cmd, h)])
@@ -53,10 +159,19 @@ class SingleTrackPlant(Plant):
 
     def __init__(self, vehicle: VehicleParams | None = None,
                  params: SingleTrackPlantParams | None = None):
+        # `vehicle` is the nominal car (the controller's model); the plant integrates
+        # the perturbed one built from params, kept as front_vehicle / rear_vehicle.
         self.vehicle = vehicle or VehicleParams()
         self.params = params or SingleTrackPlantParams()
         self.timestep_s = self.params.timestep_s
-        self._step = _pose_step_function(self.vehicle, self.timestep_s)
+        self.front_vehicle, self.rear_vehicle = plant_vehicle(self.vehicle, self.params)
+        self._step = _pose_step_function(self.rear_vehicle, self.timestep_s,
+                                         self.front_vehicle)
+        self._latency_steps = int(round(self.params.latency_s / self.timestep_s))
+        self._noise_std = np.array([self.params.noise_speed_mps, self.params.noise_sideslip_rad,
+                                    self.params.noise_yaw_rate_radps])
+        self._rng = np.random.default_rng(self.params.seed)
+        self._history: collections.deque = collections.deque(maxlen=self._latency_steps + 1)
         self._s = np.zeros(6)
         self._cmd = np.zeros(2)
         self._t = 0.0
@@ -68,6 +183,12 @@ class SingleTrackPlant(Plant):
         self._cmd = np.array([state.road_wheel_angle_rad, 0.0])
         self._steps = 0
         self._check()
+        # Same conventions as MujocoPlant: the noise restarts from the seed at every
+        # reset, and before the first step the delayed output is the initial state.
+        self._rng = np.random.default_rng(self.params.seed)
+        self._history.clear()
+        if self._latency_steps:
+            self._history.extend([self._s[:3].copy()] * (self._latency_steps + 1))
 
     def apply(self, road_wheel_angle_rad: float, throttle_pct: float) -> None:
         self._cmd = np.array([road_wheel_angle_rad, throttle_pct], dtype=float)
@@ -76,6 +197,8 @@ class SingleTrackPlant(Plant):
         for _ in range(n):
             self._s = np.asarray(self._step(self._s, self._cmd)).ravel()
             self._steps += 1
+            if self._latency_steps:
+                self._history.append(self._s[:3].copy())
         self._check()
 
     def _check(self) -> None:
@@ -110,3 +233,10 @@ class SingleTrackPlant(Plant):
 
     def road_wheel_angle_rad(self) -> float:
         return float(self._cmd[0])
+
+    def measure(self) -> np.ndarray:
+        """[V, beta, r] as the controller sees them: latency_s old, plus noise."""
+        y = self._history[0].copy() if self._latency_steps else self._s[:3].copy()
+        if self._noise_std.any():
+            y += self._rng.normal(0.0, 1.0, 3) * self._noise_std
+        return y

@@ -1,0 +1,91 @@
+"""`drift-testbed sweep SCENARIO --vary KEY=VALUES ... --out DIR`: robustness sweeps.
+
+Grid:        --vary plant.friction_scale=0.6:1.1:6 --vary mass=0.9,1.0,1.2
+Monte-Carlo: --samples 50 --seed 1 --vary friction=0.7..1.1 --vary all
+Cluster:     --scheduler tcp://HOST:PORT (Dask distributed, extra [cluster])
+
+See drift_testbed.sweep for the success definition and docs/robustness.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from drift_testbed import perturbations
+from drift_testbed import scenario as scenario_mod
+from drift_testbed.progress import Progress
+
+
+def register(sub) -> None:
+    names = ", ".join(perturbations.PERTURBATIONS)
+    p = sub.add_parser(
+        "sweep", help="robustness sweep: many runs with perturbed plants (grid or Monte-Carlo)",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        description=__doc__.split("\n\n", 1)[1].rsplit("\n\n", 1)[0]
+        + f"\n\nperturbation names: {names}\n(or any dotted scenario key, e.g. "
+        "plant.friction_scale, nmpc.horizon_steps)")
+    p.add_argument("scenario", metavar="SCENARIO", help="built-in name or .toml path (kind drift)")
+    p.add_argument("--vary", action="append", default=[], metavar="KEY=VALUES",
+                   help="start:stop:count, v1,v2,..., lo..hi (Monte-Carlo), a bare "
+                        "perturbation name (its default range) or 'all' (repeatable)")
+    p.add_argument("--samples", type=int, default=None, metavar="N",
+                   help="Monte-Carlo: N seeded draws instead of a grid")
+    p.add_argument("--seed", type=int, default=None, metavar="S",
+                   help="Monte-Carlo base seed (default 0); grid: the seed of every run "
+                        "(default: the scenario's)")
+    p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                   help="override a scenario field for every run (repeatable)")
+    p.add_argument("--out", type=Path, default=None,
+                   help="output folder (default: runs/sweep-<scenario>)")
+    p.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="local worker processes (default: all cores)")
+    p.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
+                   help="run on this Dask distributed scheduler instead of local workers")
+    p.add_argument("--no-plots", action="store_true",
+                   help="skip each run's figures (the sweep's own plots are still drawn)")
+    p.add_argument("--record-failures", action="store_true",
+                   help="write a Rerun recording (failure.rrd) for each failed run")
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    p.set_defaults(func=main)
+
+
+def main(args) -> int:
+    from controller.errors import ConfigError
+    from drift_testbed.sweep import parse_vary, run_sweep
+
+    if args.workers is not None and args.workers < 1:
+        raise ConfigError("--workers: must be >= 1")
+    if args.workers is not None and args.scheduler:
+        raise ConfigError("--workers and --scheduler exclude each other (the cluster has "
+                          "its own workers)")
+    if not args.vary:
+        raise ConfigError("give at least one --vary KEY=VALUES")
+    path = scenario_mod.resolve(args.scenario)
+    varies = [parse_vary(v) for v in args.vary]
+    out = args.out or Path("runs") / f"sweep-{path.stem}"
+    progress = Progress(f"sweep {path.stem}", enabled=not args.quiet, step=0.02)
+    res = run_sweep(path, varies, out, base_overrides=args.set, samples=args.samples,
+                    seed=args.seed, workers=args.workers, scheduler=args.scheduler,
+                    plots=not args.no_plots, record_failures=args.record_failures,
+                    progress=progress)
+    s = res.summary
+    if res.interrupted:
+        print(f"interrupted: {s['runs_finished']}/{s['runs_planned']} runs finished and kept "
+              f"in {out}; run the same command again to continue", file=sys.stderr)
+        return 130
+    progress.done()
+    rate = s["success_rate"]
+    print(f"{s['runs_finished']}/{s['runs_planned']} runs ({res.skipped} reused), success "
+          f"{s['successes']}/{s['runs_finished']}"
+          + (f" = {100 * rate:.0f} %" if rate is not None else ""))
+    for reason, count in s["failure_reasons"].items():
+        print(f"  {count:4d} x {reason}")
+    print(f"wrote {out}/results.csv, summary.json, plots and runs/<id>/")
+    if res.lost:
+        for line in res.lost:
+            print(f"drift-testbed sweep: run lost (not kept, rerun to retry): {line}",
+                  file=sys.stderr)
+        return 1
+    return 0
