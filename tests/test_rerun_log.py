@@ -157,9 +157,9 @@ def test_replay_of_a_folder_without_a_run_is_one_line(tmp_path, capsys):
 
 # --- without a closed loop: scripted inputs on the plant ---------------------------------------
 
-def _scripted(observer, seconds=1.0):
+def _scripted(observer, seconds=1.0, plant=None):
     """Steps the plant with a steering sine at 100 Hz and reports like drift_run does."""
-    plant = MujocoPlant()
+    plant = plant or MujocoPlant()
     plant.reset(PlanarState(speed_mps=15.0))
     if observer is not None:
         observer.on_start(None, plant)
@@ -177,6 +177,8 @@ def _scripted(observer, seconds=1.0):
         plant.step(10)
     if observer is not None:
         observer.on_end()
+    if not hasattr(plant, "data"):
+        return plant
     return np.array(plant.data.qpos), np.array(plant.data.qvel)
 
 
@@ -189,6 +191,21 @@ def test_observer_does_not_change_the_run(tmp_path):
     assert obs.failed is None and obs.scene_frames == 100
     np.testing.assert_array_equal(plain[0], logged[0])
     np.testing.assert_array_equal(plain[1], logged[1])
+
+
+def test_single_track_plant_gets_a_box_car(tmp_path):
+    from drift_testbed.single_track_plant import SingleTrackPlant
+
+    obs = rerun_log.make_observer(record=tmp_path / "st.rrd")
+    plant = _scripted(obs, seconds=0.5, plant=SingleTrackPlant())
+    assert obs.failed is None
+    rec = read_rrd(tmp_path / "st.rrd")
+    _, trans = rec.rows("world/car/chassis", "Transform3D:translation")
+    assert len(trans) == math.ceil(50 / SCENE_EVERY)
+    assert "world/car/chassis/body" in rec.entity_paths
+    # the last logged pose is where the plant was at the last scene frame
+    assert trans[-1][0][0] == pytest.approx(plant.position_m()[0], abs=15.0 * 0.05)
+    assert not any(p.startswith("timeseries/wheel_") for p in rec.entity_paths)
 
 
 def test_no_mode_means_no_observer():
