@@ -270,7 +270,8 @@ class RtiNmpc:
             # 'shell' calls the system C compiler once at start-up (a few seconds)
             # cleanup is left to _jit_directory: CasADi would warn at exit after rmtree
             opts = {"jit": True, "compiler": "shell", "jit_cleanup": False,
-                    "jit_options": {"flags": ["-O2"], "directory": _jit_directory()}}
+                    "jit_options": {"flags": ["-O2"], "directory": _jit_directory(),
+                                    "cleanup": False}}
         self._prepare_fn = ca.Function("rti_preparation", [X, U, ref, dist],
                                        [a_qp, rhs, g, cost], opts)
         h_diag = []
