@@ -21,6 +21,7 @@ COMMAND_MODULES = [
     "replay",
     "model_info",
     "plant_check",
+    "phase_plane",
     "sweep",
 ]
 
