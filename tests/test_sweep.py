@@ -1,0 +1,221 @@
+"""drift-testbed sweep: --vary parsing, run planning, success rule, resume, results.csv."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from pathlib import Path
+
+import pytest
+
+from controller.errors import ConfigError
+from drift_testbed import cli, perturbations
+from drift_testbed.sweep import (
+    METRIC_COLUMNS,
+    SUCCESS_HOLD_SIDESLIP_RMS_RAD,
+    parse_vary,
+    plan_runs,
+    results_columns,
+    run_success,
+)
+
+DATA = Path(__file__).parent / "data"
+SHORT = DATA / "short-drift.toml"
+
+
+# --- parsing -------------------------------------------------------------------------------
+
+def test_grid_start_stop_count_is_linspace_with_clean_values():
+    v = parse_vary("plant.friction_scale=0.6:1.1:6")
+    assert (v.name, v.kind) == ("plant.friction_scale", "grid")
+    assert v.values == (0.6, 0.7, 0.8, 0.9, 1.0, 1.1)  # rounded: no 0.7000000000000001
+
+
+def test_comma_list_keeps_values_and_types():
+    assert parse_vary("plant.mass_scale=0.9,1.0,1.2").values == (0.9, 1.0, 1.2)
+    assert parse_vary("nmpc.horizon_steps=40,60").values == (40, 60)
+    assert parse_vary("friction=0.8").values == (0.8,)
+
+
+def test_range_and_bare_name_are_monte_carlo_ranges():
+    v = parse_vary("friction=0.7..1.0")
+    assert (v.kind, v.low, v.high) == ("range", 0.7, 1.0)
+    p = perturbations.get("latency_s")
+    v = parse_vary("latency_s")
+    assert (v.kind, v.low, v.high) == ("range", *p.default_range)
+    assert parse_vary("all").kind == "all"
+
+
+@pytest.mark.parametrize("text, message", [
+    ("friction=1.0..0.7", "lo <= hi"),
+    ("friction=0.6:1.1", "start:stop:count"),
+    ("friction=0.6:1.1:0", "count must be an integer >= 1"),
+    ("friction=0.6:1.1:2.5", "count must be an integer >= 1"),
+    ("friction=abc", "not a number"),
+    ("friction=", "no values"),
+    ("grip=0.8,0.9", "unknown perturbation 'grip'"),
+    ("grip", "unknown perturbation 'grip'"),
+])
+def test_bad_vary_is_a_config_error(text, message):
+    with pytest.raises(ConfigError, match=message):
+        parse_vary(text)
+
+
+# --- planning ------------------------------------------------------------------------------
+
+def _plan(varies, samples=None, seed=None, plant="mujoco"):
+    return plan_runs("name = 'x'", plant, [parse_vary(v) for v in varies], [], samples, seed,
+                     scenario_seed=7)
+
+
+def test_grid_is_the_cartesian_product_first_vary_slowest_with_one_seed():
+    plans = _plan(["friction=0.6:1.1:6", "plant.mass_scale=0.9,1.0,1.2"])
+    assert len(plans) == 18
+    assert [p.params for p in plans[:4]] == [
+        {"friction": 0.6, "plant.mass_scale": 0.9}, {"friction": 0.6, "plant.mass_scale": 1.0},
+        {"friction": 0.6, "plant.mass_scale": 1.2}, {"friction": 0.7, "plant.mass_scale": 0.9}]
+    assert {p.seed for p in plans} == {7}  # the scenario's seed: common random numbers
+    assert "plant.friction_scale=0.6" in plans[0].overrides
+    assert "plant.mass_scale=0.9" in plans[0].overrides
+    assert plans[0].overrides[-2:] == ("seed=7", "plant.seed=7")
+    assert len({p.run_id for p in plans}) == 18
+    assert {p.seed for p in _plan(["friction=0.8,1.0"], seed=3)} == {3}
+
+
+def test_monte_carlo_is_seeded_in_range_and_prefix_stable():
+    a = _plan(["friction=0.7..1.1", "mass=0.9,1.2"], samples=20, seed=5)
+    b = _plan(["friction=0.7..1.1", "mass=0.9,1.2"], samples=20, seed=5)
+    assert [p.params for p in a] == [p.params for p in b]
+    assert [p.run_id for p in a] == [p.run_id for p in b]
+    assert all(0.7 <= p.params["friction"] <= 1.1 for p in a)
+    assert {p.params["mass"] for p in a} == {0.9, 1.2}
+    assert len({p.seed for p in a}) == 20  # every draw has its own noise seed
+    # draw i does not depend on N, so a larger sweep extends (and resumes) a smaller one
+    longer = _plan(["friction=0.7..1.1", "mass=0.9,1.2"], samples=30, seed=5)
+    assert [p.run_id for p in longer[:20]] == [p.run_id for p in a]
+    other = _plan(["friction=0.7..1.1", "mass=0.9,1.2"], samples=20, seed=6)
+    assert [p.params for p in other] != [p.params for p in a]
+
+
+def test_all_expands_to_the_plant_s_perturbations():
+    mj = _plan(["all"], samples=1)[0].params
+    st = _plan(["all"], samples=1, plant="single-track")[0].params
+    assert set(mj) == {p.name for p in perturbations.for_plant("mujoco")}
+    assert "steering_delay_s" in mj and "steering_delay_s" not in st
+    assert "payload_kg" not in mj  # it duplicates mass
+    with pytest.raises(ConfigError, match="more than once"):
+        _plan(["all", "friction"], samples=1)
+
+
+def test_ranges_need_samples_and_samples_need_a_vary():
+    with pytest.raises(ConfigError, match="needs --samples"):
+        _plan(["friction=0.7..1.1"])
+    with pytest.raises(ConfigError, match="at least one --vary"):
+        _plan([], samples=3)
+
+
+# --- success rule --------------------------------------------------------------------------
+
+GOOD = {"activated_at_s": 3.0, "deactivated_at_s": 12.0, "spun_out": False,
+        "hold_sideslip_rms_error_rad": 0.05, "events": [], "interrupted": False}
+
+
+@pytest.mark.parametrize("change, reason", [
+    ({}, ""),
+    ({"activated_at_s": None}, "not activated"),
+    ({"spun_out": True}, "spun out"),
+    ({"hold_sideslip_rms_error_rad": None}, "no hold window scored"),
+    ({"hold_sideslip_rms_error_rad": SUCCESS_HOLD_SIDESLIP_RMS_RAD + 1e-6}, "hold beta RMS"),
+    ({"deactivated_at_s": None}, "not deactivated"),
+    ({"interrupted": True}, "interrupted"),
+    ({"events": [{"time_s": 4.0, "text": "controller aborted, driver has authority: x"}]},
+     "controller aborted"),
+    ({"events": [{"time_s": 4.0, "text": "plant stopped: x"}]}, "plant stopped"),
+])
+def test_success_rule(change, reason):
+    ok, why = run_success({**GOOD, **change})
+    assert ok == (reason == "")
+    assert why.startswith(reason)
+
+
+def test_handled_qp_failures_alone_do_not_fail_a_run():
+    events = [{"time_s": 4.0, "text": "QP failed (status 3): shifted previous plan applied"}]
+    assert run_success({**GOOD, "events": events}) == (True, "")
+
+
+# --- command line --------------------------------------------------------------------------
+
+def test_invalid_vary_key_is_one_line_and_exit_2(tmp_path, capsys):
+    rc = cli.main(["sweep", str(SHORT), "--vary", "plant.grip=0.8,1.0", "--out",
+                   str(tmp_path / "s")])
+    err = capsys.readouterr().err
+    assert rc == 2
+    assert err.count("\n") == 1 and "plant.grip: unknown key" in err
+    assert not (tmp_path / "s").exists()  # validated before any work
+    rc = cli.main(["sweep", str(SHORT), "--vary", "friction=0.6..0.8", "--out",
+                   str(tmp_path / "s")])
+    assert rc == 2 and "needs --samples" in capsys.readouterr().err
+    # a value the plant rejects is caught up front too, not in a worker
+    rc = cli.main(["sweep", str(SHORT), "--vary", "friction=0.8,-1", "--out",
+                   str(tmp_path / "s")])
+    assert rc == 2 and "friction_scale" in capsys.readouterr().err
+
+
+def _read(path: Path) -> list[dict]:
+    with open(path, newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+def test_sweep_writes_runs_csv_summary_and_resume_skips_finished_runs(tmp_path, capsys):
+    out = tmp_path / "sweep"
+    # 4 s: past activation (3 s), enough to exercise the whole pipeline cheaply
+    args = ["sweep", str(SHORT), "--set", "duration_s=4.0", "--vary", "friction=0.9,1.0",
+            "--out", str(out), "--no-plots", "--workers", "2", "--quiet"]
+    assert cli.main(args) == 0
+    assert "2/2 runs (0 reused)" in capsys.readouterr().out
+    rows = _read(out / "results.csv")
+    assert list(rows[0]) == results_columns(["friction"])
+    for col in ("spun_out", "sideslip_rms_error_rad", "speed_rms_error_mps",
+                "hold_sideslip_rms_error_rad", "activated_at_s", "deactivated_at_s",
+                "qp_failures", "activations", "max_abs_sideslip_rad", "real_time_factor",
+                "success", "seed"):
+        assert col in rows[0]
+    assert set(METRIC_COLUMNS) <= set(rows[0])
+    assert [r["friction"] for r in rows] == ["0.9", "1.0"]
+    assert {r["seed"] for r in rows} == {"0"}
+    for r in rows:
+        assert r["activated_at_s"] == "3.0"
+        # 4 s ends before the release: no handover, so no success (and it says why)
+        assert r["success"] == "False" and r["failure_reason"]
+        run = out / "runs" / r["run_id"]
+        assert {"metrics.json", "timeseries.csv", "states.npz", "run.json"} <= {
+            f.name for f in run.iterdir()}
+        assert not list(run.glob("*.png"))  # --no-plots
+        metrics = json.loads((run / "metrics.json").read_text())
+        assert math.isclose(metrics["max_abs_sideslip_rad"], float(r["max_abs_sideslip_rad"]))
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["runs_finished"] == 2 and summary["success_rate"] == 0.0
+    assert len(summary["worst_runs"]) == 2
+    assert (out / "errors.png").stat().st_size > 0 and (out / "success_map.png").exists()
+
+    stamps = {r["run_id"]: (out / "runs" / r["run_id"] / "run.json").stat().st_mtime_ns
+              for r in rows}
+    assert cli.main(args) == 0
+    assert "2/2 runs (2 reused)" in capsys.readouterr().out
+    assert stamps == {i: (out / "runs" / i / "run.json").stat().st_mtime_ns for i in stamps}
+    assert _read(out / "results.csv") == rows
+
+    # a crash mid-write leaves only a hidden partial folder: that run is redone, the
+    # other kept; the grid extended by one value reuses both earlier runs
+    lost = rows[1]["run_id"]
+    (out / "runs" / lost).rename(out / "runs" / f".{lost}.partial")
+    args[5] = "friction=0.9,1.0,1.05"
+    assert cli.main(args) == 0
+    assert "3/3 runs (1 reused)" in capsys.readouterr().out
+    again = _read(out / "results.csv")
+    assert [r["run_id"] for r in again[:2]] == [r["run_id"] for r in rows]
+    keep = ("run_id", "max_abs_sideslip_rad", "sideslip_rms_error_rad", "activated_at_s")
+    assert [{k: r[k] for k in keep} for r in again[:2]] == [{k: r[k] for k in keep}
+                                                            for r in rows]
+    assert not (out / "runs" / f".{lost}.partial").exists()
