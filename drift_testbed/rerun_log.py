@@ -436,12 +436,17 @@ class RerunObserver(RunObserver):
         rr, rec = self.rr, self.rec
         nmpc = getattr(scenario, "nmpc", None)
         self._dt_plan = float(getattr(nmpc, "sample_time_s", 0.01))
+        if getattr(scenario, "name", None):
+            rec.send_recording_name(str(scenario.name))
         rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-        for path, _key, name, color in SERIES:
-            rec.log(path, rr.SeriesLines(names=name, colors=[color], widths=1.5), static=True)
-        rec.log("timeseries/nmpc_qp/failed",
-                rr.SeriesPoints(names="QP failed (1 = failed)", colors=[(220, 30, 30)],
-                                marker_sizes=3.0), static=True)
+        for path, key, name, color in SERIES:
+            if key == "qp_failed":
+                # a 0/1 status reads better as dots than as a line jumping between them
+                rec.log(path, rr.SeriesPoints(names=name, colors=[color], marker_sizes=3.0),
+                        static=True)
+            else:
+                rec.log(path, rr.SeriesLines(names=name, colors=[color], widths=1.5),
+                        static=True)
         model = getattr(plant, "model", None)
         if model is not None and hasattr(plant, "data"):
             import mujoco
