@@ -1,0 +1,180 @@
+"""Plant perturbations (both plants) and the CI robustness set on the MuJoCo plant."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from controller.errors import ConfigError
+from controller.model import planar_dynamics
+from controller.vehicle import VehicleParams
+from drift_testbed import perturbations
+from drift_testbed.plant_api import PlanarState
+from drift_testbed.scenario import load
+from drift_testbed.single_track_plant import (
+    SingleTrackPlant,
+    SingleTrackPlantParams,
+    plant_vehicle,
+    split_friction_dynamics,
+)
+
+ROOT = Path(__file__).parent.parent
+SHORT = Path(__file__).parent / "data" / "short-drift.toml"
+START = PlanarState(speed_mps=15.0, sideslip_rad=-0.1, yaw_rate_radps=0.3)
+
+
+def _trajectory(plant: SingleTrackPlant, steps: int = 400) -> np.ndarray:
+    plant.reset(START)
+    plant.apply(0.06, 40.0)
+    out = []
+    for _ in range(steps // 10):
+        plant.step(10)
+        out.append(plant.measure())
+    return np.array(out)
+
+
+# --- perturbation table ----------------------------------------------------------------------
+
+def test_every_perturbation_maps_to_a_valid_plant_field_on_its_plants():
+    for p in perturbations.PERTURBATIONS.values():
+        lo, hi = p.default_range
+        for plant in p.plants:
+            sets = [f"plant.type='{plant}'"] if plant == "single-track" else []
+            for value in (lo, hi, p.nominal):
+                sc = load(str(SHORT), sets + p.overrides(value, plant))
+                assert getattr(sc.plant, p.key) == pytest.approx(p.plant_value(value))
+            # the controller's model is untouched by any perturbation
+            assert sc.vehicle == load(str(SHORT)).vehicle
+        # the nominal value maps to the plant's default: no perturbation
+        defaults = load(str(SHORT)).plant
+        if p.key != "cog_height_m":  # the MuJoCo default None means "the model's 0.50 m"
+            assert p.plant_value(p.nominal) == getattr(defaults, p.key)
+
+
+def test_payload_maps_to_mass_scale_of_the_1937_kg_car():
+    p = perturbations.get("payload_kg")
+    assert p.overrides(193.7, "mujoco") == ["plant.mass_scale=1.1"]
+
+
+def test_mujoco_only_perturbations_are_refused_on_the_single_track_plant():
+    with pytest.raises(ConfigError, match="needs plant type mujoco"):
+        perturbations.get("steering_delay_s").overrides(0.01, "single-track")
+
+
+def test_docs_describe_every_perturbation():
+    text = (ROOT / "docs" / "robustness.md").read_text()
+    for p in perturbations.PERTURBATIONS.values():
+        assert f"| {p.name} |" in text and f"plant.{p.key}" in text
+    doc = perturbations.__doc__
+    assert all(f"| {name} |" in doc for name in perturbations.PERTURBATIONS)
+
+
+# --- single-track plant perturbations ------------------------------------------------------
+
+def test_default_params_integrate_the_nominal_vehicle():
+    vp = VehicleParams()
+    front, rear = plant_vehicle(vp, SingleTrackPlantParams())
+    assert front is rear and front == vp
+
+
+def test_split_friction_dynamics_equals_the_model_with_equal_axles():
+    vp = VehicleParams()
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        x = (rng.uniform(5, 25), rng.uniform(-0.6, 0.6), rng.uniform(-1, 1),
+             rng.uniform(-0.2, 0.2), rng.uniform(-5e3, 1e4))
+        a = np.array(planar_dynamics(*x, vp)).ravel()
+        b = np.array(split_friction_dynamics(*x, vp, vp)).ravel()
+        np.testing.assert_allclose(b, a, rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize("params, equivalent", [
+    ({"friction_scale": 0.8}, {"friction_coefficient": 0.8}),
+    ({"front_friction_scale": 0.9, "rear_friction_scale": 0.9}, {"friction_coefficient": 0.9}),
+    ({"mass_scale": 1.1}, {"mass_kg": 1937.0 * 1.1, "yaw_inertia_kgm2": 1287.0 * 1.1}),
+    ({"yaw_inertia_scale": 1.2}, {"yaw_inertia_kgm2": 1287.0 * 1.2}),
+    ({"cog_shift_m": 0.1}, {"cog_to_front_axle_m": 1.247, "cog_to_rear_axle_m": 1.493}),
+])
+def test_plant_scales_equal_a_plant_built_from_the_perturbed_vehicle(params, equivalent):
+    perturbed = SingleTrackPlant(VehicleParams(), SingleTrackPlantParams(**params))
+    reference = SingleTrackPlant(dataclasses.replace(VehicleParams(), **equivalent))
+    np.testing.assert_allclose(_trajectory(perturbed), _trajectory(reference), rtol=1e-9)
+    # the plant's nominal vehicle (what a controller would be given) is unchanged
+    assert perturbed.vehicle == VehicleParams()
+
+
+def test_motor_torque_scale_scales_the_rear_force_map():
+    front, _ = plant_vehicle(VehicleParams(), SingleTrackPlantParams(motor_torque_scale=0.8))
+    for v in (5.0, 20.0, 40.0):
+        assert float(front.motor.rear_force_n(70.0, v)) == pytest.approx(
+            0.8 * float(VehicleParams().motor.rear_force_n(70.0, v)))
+
+
+def test_less_rear_grip_than_front_makes_the_plant_oversteer():
+    # 40 % throttle in a turn: nominal grip settles near beta = 0, 10 % less rear grip
+    # lets the rear slide out (20 % less spins the car within a second)
+    nominal = _trajectory(SingleTrackPlant(), 1000)
+    loose = _trajectory(SingleTrackPlant(params=SingleTrackPlantParams(
+        rear_friction_scale=0.9)), 1000)
+    assert abs(nominal[-1, 1]) < 0.05
+    assert abs(loose[-1, 1]) > 0.2 and abs(loose[-1, 2]) > 3 * abs(nominal[-1, 2])
+
+
+def test_noise_is_seeded_and_latency_delays_the_measurement():
+    noisy = SingleTrackPlantParams(noise_speed_mps=0.1, noise_sideslip_rad=0.01,
+                                   noise_yaw_rate_radps=0.02, seed=4)
+    a = _trajectory(SingleTrackPlant(params=noisy), 1500)
+    b = _trajectory(SingleTrackPlant(params=noisy), 1500)
+    np.testing.assert_array_equal(a, b)
+    truth = _trajectory(SingleTrackPlant(), 1500)
+    std = (a - truth).std(axis=0)
+    np.testing.assert_allclose(std, [0.1, 0.01, 0.02], rtol=0.35)
+    other = _trajectory(SingleTrackPlant(params=dataclasses.replace(noisy, seed=5)), 1500)
+    assert not np.array_equal(a, other)
+    # 20 ms latency = the truth two controller samples (20 plant steps) earlier
+    late = _trajectory(SingleTrackPlant(params=SingleTrackPlantParams(latency_s=0.02)), 1500)
+    np.testing.assert_allclose(late[2:], truth[:-2], rtol=1e-12)
+
+
+def test_single_track_params_keep_the_mujoco_bounds():
+    with pytest.raises(ConfigError, match="mass_scale"):
+        SingleTrackPlantParams(mass_scale=0.1)
+    with pytest.raises(ConfigError, match="motor_torque_scale"):
+        SingleTrackPlantParams(motor_torque_scale=0.0)
+
+
+# --- the CI robustness set (MuJoCo plant, controller nominal) ----------------------------------
+
+ROBUSTNESS_SET = [("friction", 0.8), ("friction", 1.0), ("mass", 0.9), ("mass", 1.1)]
+# Measured failures of the current controller (see docs/robustness.md), kept as strict
+# xfails so they turn into failures the day the controller meets them.
+KNOWN_FAILURES: dict[tuple[str, float], str] = {}
+
+
+@pytest.fixture(scope="module")
+def robustness_rows(tmp_path_factory):
+    from drift_testbed.sweep import parse_vary, run_sweep
+
+    out = tmp_path_factory.mktemp("robustness")
+    rows = {}
+    for name in ("friction", "mass"):
+        values = ",".join(str(v) for n, v in ROBUSTNESS_SET if n == name)
+        res = run_sweep(SHORT, [parse_vary(f"{name}={values}")], out / name, workers=2,
+                        plots=False, sweep_plots=False)
+        assert not res.lost
+        for r in res.rows:
+            rows[(name, r[name])] = r
+    return rows
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("case", [
+    pytest.param(c, marks=pytest.mark.xfail(strict=True, reason=KNOWN_FAILURES[c]))
+    if c in KNOWN_FAILURES else c for c in ROBUSTNESS_SET], ids=lambda c: f"{c[0]}={c[1]}")
+def test_drift_is_held_under_plant_mismatch(robustness_rows, case):
+    r = robustness_rows[case]
+    assert r["success"], (f"{case}: {r['failure_reason']} (hold beta RMS "
+                          f"{r['hold_sideslip_rms_error_rad']}, spun out {r['spun_out']})")
