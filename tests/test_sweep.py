@@ -219,3 +219,16 @@ def test_sweep_writes_runs_csv_summary_and_resume_skips_finished_runs(tmp_path, 
     assert [{k: r[k] for k in keep} for r in again[:2]] == [{k: r[k] for k in keep}
                                                             for r in rows]
     assert not (out / "runs" / f".{lost}.partial").exists()
+
+
+def test_record_failures_keeps_a_recording_of_failed_runs_only(tmp_path, capsys):
+    pytest.importorskip("rerun")
+    out = tmp_path / "rec"
+    # 3.5 s ends before the release, so the run fails ("no hold window scored")
+    assert cli.main(["sweep", str(SHORT), "--set", "duration_s=3.5", "--vary", "friction=1.0",
+                     "--record-failures", "--no-plots", "--quiet", "--out", str(out)]) == 0
+    (row,) = _read(out / "results.csv")
+    assert row["success"] == "False"
+    rrd = out / "runs" / row["run_id"] / "failure.rrd"
+    assert rrd.stat().st_size > 1000
+    assert rrd.read_bytes()[:4] == b"RRF2"  # Rerun's file magic

@@ -1,0 +1,55 @@
+"""Sweep throughput with 1 and 2 local workers (goal: 2 workers >= 1.7x one worker).
+
+    python benchmarks/bench_sweep.py [runs_per_sweep] [repeats] [duration_s]
+
+Each measurement is a whole `run_sweep` of `runs_per_sweep` runs of the CI drift
+scenario (tests/data/short-drift.toml, cut to duration_s) into a fresh folder,
+so it includes what a user pays: pool start-up, per-run NMPC build (JIT), the run,
+writing the files. Configurations alternate (1, 2, 1, 2, ...) so a change in
+the machine's load hits both; the medians over `repeats` and their ratio are
+printed. Runs per sweep is even, so 2 workers are never left with one straggler.
+"""
+
+from __future__ import annotations
+
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from drift_testbed.sweep import parse_vary, run_sweep
+
+SCENARIO = Path(__file__).parent.parent / "tests" / "data" / "short-drift.toml"
+
+
+def sweep_seconds(workers: int, runs: int, duration_s: float) -> float:
+    values = ",".join(f"{0.9 + 0.2 * i / max(runs - 1, 1):.4f}" for i in range(runs))
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        res = run_sweep(SCENARIO, [parse_vary(f"friction={values}")], Path(tmp),
+                        base_overrides=[f"duration_s={duration_s}"], workers=workers,
+                        plots=False, sweep_plots=False)
+        elapsed = time.perf_counter() - t0
+    if res.executed != runs or res.lost:
+        raise SystemExit(f"sweep incomplete: {res.executed}/{runs} runs, lost {res.lost}")
+    return elapsed
+
+
+if __name__ == "__main__":
+    runs = int(sys.argv[1]) if len(sys.argv) > 1 else 4
+    repeats = int(sys.argv[2]) if len(sys.argv) > 2 else 3
+    duration = float(sys.argv[3]) if len(sys.argv) > 3 else 8.0
+    runs += runs % 2
+    times: dict[int, list[float]] = {1: [], 2: []}
+    for rep in range(repeats):
+        for workers in (1, 2):
+            t = sweep_seconds(workers, runs, duration)
+            times[workers].append(t)
+            print(f"repeat {rep + 1}/{repeats}: {workers} worker(s): {runs} runs in {t:.1f} s "
+                  f"= {60 * runs / t:.1f} runs/min", flush=True)
+    med = {w: statistics.median(ts) for w, ts in times.items()}
+    ratio = med[1] / med[2]
+    print(f"median 1 worker : {med[1]:.1f} s ({60 * runs / med[1]:.1f} runs/min)")
+    print(f"median 2 workers: {med[2]:.1f} s ({60 * runs / med[2]:.1f} runs/min)")
+    print(f"speed-up 2 vs 1 workers: {ratio:.2f}x (goal >= 1.7)")
