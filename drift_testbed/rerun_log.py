@@ -38,7 +38,7 @@ TRAIL_Z_M = 0.03  # just above the ground so the trail is not hidden by it
 VELOCITY_ARROW_S = 0.25  # the velocity arrow is V x 0.25 s long (5 m at 20 m/s)
 BODY_AXIS_M = 3.0
 DEFAULT_SCENE_EVERY = 4  # 25 Hz 3D scene at the 100 Hz controller rate
-DEFAULT_FLUSH_EVERY = 50  # 0.5 s of samples per send_columns batch
+DEFAULT_FLUSH_EVERY = 100  # 1 s of samples per send_columns batch (a live viewer lags that much)
 TRAIL_CHUNK_S = 5.0
 SPAWN_PORT = 9876  # the viewer's default gRPC port
 
@@ -68,6 +68,7 @@ SERIES = [
     ("timeseries/nmpc_qp/failed", "qp_failed", "QP failed (1 = failed)", (220, 30, 30)),
     ("timeseries/nmpc_cost/cost", "cost", "NMPC cost", (30, 30, 30)),
 ]
+_SERIES_KEYS = [key for _p, key, _n, _c in SERIES]
 _CORNER_COLORS = [(70, 130, 230), (40, 170, 90), (230, 80, 30), (150, 60, 190)]
 # (entity group, WheelSlips field, unit): sampled with the 3D scene
 SLIP_SERIES = [
@@ -486,7 +487,8 @@ class RerunObserver(RunObserver):
     def on_step(self, row: dict, plant, plan: np.ndarray | None, mode: str) -> None:
         t = float(row["time_s"])
         self._t.append(t)
-        self._vals.append([_num(row.get(key)) for _p, key, _n, _c in SERIES])
+        # np.array(..., dtype=float) at the flush turns None into NaN: no per-value work here
+        self._vals.append([row.get(key) for key in _SERIES_KEYS])
         if self.samples % self.scene_every == 0:
             self._scene(t, row, plant, plan, mode)
         self.samples += 1
@@ -690,7 +692,8 @@ def replay(run_dir: str | Path, rrd_path: str | Path, scene_every: int = DEFAULT
     events = [(float(e["time_s"]), str(e["text"])) for e in metrics.get("events", [])]
     for t, text in events:
         obs.on_event(t, text, _event_level(text))
-    for k, row in enumerate(rows):
+    for k, text_row in enumerate(rows):
+        row = {key: _num(value) for key, value in text_row.items()}
         if plant is not None:
             plant.data.qpos[:] = qpos[k]
         code = _num(row.get("mode"))
