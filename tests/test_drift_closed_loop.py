@@ -9,7 +9,6 @@ import pytest
 from drift_testbed.drift_run import run_drift
 from drift_testbed.scenario import load
 
-
 _RUNS = {}
 
 
