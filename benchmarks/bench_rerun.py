@@ -57,31 +57,35 @@ def main() -> None:
     repeats = int(sys.argv[3]) if len(sys.argv) > 3 else 2
     scenario = load(name, [f"duration_s={duration}"])
     run_drift(load(name, ["duration_s=1.0"]))  # warm-up: JIT build, caches
-    plain, logged, hooks, cpu_plain, cpu_logged, size = [], [], [], [], [], 0
+    runs = {"plain": [], "logged": []}  # (call wall, loop wall, CPU, hook seconds)
+    size = 0
     with tempfile.TemporaryDirectory() as tmp:
         for i in range(repeats):
-            c0, t0 = _cpu_s(), time.perf_counter()
-            run_drift(scenario)
-            plain.append(time.perf_counter() - t0)
-            cpu_plain.append(_cpu_s() - c0)
-            path = Path(tmp) / f"bench{i}.rrd"
-            c0, t0 = _cpu_s(), time.perf_counter()
-            obs = _Timed(rerun_log.make_observer(record=path))
-            run_drift(scenario, observer=obs)
-            logged.append(time.perf_counter() - t0)
-            cpu_logged.append(_cpu_s() - c0)
-            hooks.append(obs.seconds)
-            size = path.stat().st_size
-    base, with_rr, hook = min(plain), min(logged), min(hooks)
-    cpu0, cpu1 = min(cpu_plain), min(cpu_logged)
-    print(f"scenario {name}, {duration:g} s simulated, best of {repeats} (limit: +30 %)")
-    print(f"wall without logging  {base:7.2f} s   runs {', '.join(f'{x:.2f}' for x in plain)}")
-    print(f"wall with --record    {with_rr:7.2f} s   runs {', '.join(f'{x:.2f}' for x in logged)}"
-          f"  ({100 * (with_rr / base - 1):+.1f} %)")
-    print(f"CPU without logging   {cpu0:7.2f} s")
-    print(f"CPU with --record     {cpu1:7.2f} s  ({100 * (cpu1 / cpu0 - 1):+.1f} %, all threads)")
-    print(f"inside observer hooks {hook:7.2f} s  ({100 * hook / base:+.1f} % of the plain wall)")
-    print(f"recording size        {size / 1e6:7.2f} MB")
+            for kind in runs:
+                obs = None
+                if kind == "logged":
+                    path = Path(tmp) / f"bench{i}.rrd"
+                    obs = _Timed(rerun_log.make_observer(record=path))
+                c0, t0 = _cpu_s(), time.perf_counter()
+                result = run_drift(scenario, observer=obs)
+                runs[kind].append((time.perf_counter() - t0, result.metrics["wall_time_s"],
+                                   _cpu_s() - c0, obs.seconds if obs else 0.0))
+                if obs:
+                    size = path.stat().st_size
+    best = {k: [min(v[j] for v in runs[k]) for j in range(4)] for k in runs}
+    (call0, loop0, cpu0, _), (call1, loop1, cpu1, hook) = best["plain"], best["logged"]
+    print(f"scenario {name}, {duration:g} s simulated, best of {repeats}; limit +30 %")
+    print("                        plain   --record")
+    print(f"loop wall [s]         {loop0:7.2f}  {loop1:7.2f}  ({100 * (loop1 / loop0 - 1):+.1f} %)"
+          "  the closed loop only (metrics wall_time_s)")
+    print(f"call wall [s]         {call0:7.2f}  {call1:7.2f}  ({100 * (call1 / call0 - 1):+.1f} %)"
+          "  with set-up (NMPC JIT build, plant, observer start)")
+    print(f"CPU, all threads [s]  {cpu0:7.2f}  {cpu1:7.2f}  ({100 * (cpu1 / cpu0 - 1):+.1f} %)")
+    print(f"observer hooks [s]             {hook:7.2f}  ({100 * hook / loop0:.1f} % of the plain "
+          "loop)")
+    for kind, values in runs.items():
+        print(f"{kind} loop walls: {', '.join(f'{v[1]:.2f}' for v in values)}")
+    print(f"recording size {size / 1e6:.2f} MB")
 
 
 if __name__ == "__main__":

@@ -235,6 +235,16 @@ def test_rerun_failing_to_start_is_a_clear_error(monkeypatch, tmp_path):
         rerun_log.make_observer(connect="rerun+http://127.0.0.1:9/proxy")
 
 
+def test_viewer_that_does_not_come_up_is_a_clear_error(monkeypatch, tmp_path):
+    import rerun
+
+    # what happens without a display: the viewer process exits, nothing binds the port
+    monkeypatch.setattr(rerun.RecordingStream, "spawn", lambda self, **kwargs: None)
+    monkeypatch.setattr(rerun_log, "SPAWN_PORT", 9)
+    with pytest.raises(ConfigError, match=r"spawned Rerun viewer did not start \(no display\?\)"):
+        rerun_log.make_observer(record=tmp_path / "x.rrd", spawn=True)
+
+
 def test_failure_while_logging_stops_logging_not_the_run(tmp_path, capsys):
     obs = rerun_log.make_observer(record=tmp_path / "s.rrd", flush_every=10)
 
