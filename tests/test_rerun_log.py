@@ -120,11 +120,17 @@ def test_events_are_text_log_entries(recorded_run):
 
 
 @pytest.mark.skipif(shutil.which("rerun") is None, reason="rerun CLI not on PATH")
-def test_rerun_verifies_the_file(recorded_run):
+def test_rerun_verifies_the_file_and_finds_the_blueprint(recorded_run):
     out, _, _ = recorded_run
     res = subprocess.run(["rerun", "rrd", "verify", str(out / "run.rrd")],
                          capture_output=True, text=True, timeout=60)
     assert res.returncode == 0, res.stderr
+    # the default blueprint travels in the file: 3D, phase plane, events, 13 time series
+    res = subprocess.run(["rerun", "rrd", "print", str(out / "run.rrd")],
+                         capture_output=True, text=True, timeout=60)
+    views = [ln for ln in res.stdout.splitlines()
+             if "/view/" in ln and "ViewBlueprint:class_identifier" in ln]
+    assert len(views) == 16 and " /viewport " in res.stdout
 
 
 def test_replay_rebuilds_the_recording(recorded_run, tmp_path, capsys):
