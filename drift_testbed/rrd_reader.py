@@ -61,5 +61,8 @@ def read_rrd(path: str | Path, index: str = "sim_time") -> RrdContents:
         raise ConfigError(f"{path}: no such recording")
     with rr.server.Server(host="127.0.0.1", datasets={"run": [str(path.resolve())]}) as server:
         dataset = server.client().get_dataset("run")
-        table = dataset.reader(index=index).to_arrow_table()
+        try:
+            table = dataset.reader(index=index).to_arrow_table()
+        except ValueError as exc:  # e.g. nothing was logged on that timeline
+            raise ConfigError(f"{path}: cannot read timeline {index!r}: {exc}") from None
     return RrdContents(table, index)

@@ -267,7 +267,8 @@ def test_failure_while_logging_stops_logging_not_the_run(tmp_path, capsys):
 
 def test_run_without_rerun_still_writes_its_outputs(monkeypatch, tmp_path, capsys):
     monkeypatch.setitem(sys.modules, "rerun", None)
-    code = cli.main(["run", "paper-drift", "--out", str(tmp_path), "--record",
+    # no-assist: the supervisor is off, so no NMPC build; the outputs are the same files
+    code = cli.main(["run", "no-assist", "--out", str(tmp_path), "--record",
                      str(tmp_path / "run.rrd"), "--quiet", "--set", "duration_s=0.5"])
     assert code == 0
     assert "Rerun logging disabled" in capsys.readouterr().err
