@@ -33,7 +33,7 @@ CORNERS = ("fl", "fr", "rl", "rr")
 # codes of the csv "mode" column (drift_run.MODE_CODE); live runs pass the name itself
 MODE_NAMES = {0: "driver", 1: "active", 2: "handover"}
 MODE_COLORS = {"driver": (70, 130, 230), "active": (230, 80, 30), "handover": (240, 200, 40)}
-GROUND_HALF_M = 150.0  # drawn extent of an unbounded MuJoCo plane
+GROUND_HALF_M = 500.0  # drawn extent of an unbounded MuJoCo plane (paper-drift spans ~250 m)
 TRAIL_Z_M = 0.03  # just above the ground so the trail is not hidden by it
 VELOCITY_ARROW_S = 0.25  # the velocity arrow is V x 0.25 s long (5 m at 20 m/s)
 BODY_AXIS_M = 3.0
