@@ -8,10 +8,14 @@ so it includes what a user pays: pool start-up, per-run NMPC build (JIT), the ru
 writing the files. Configurations alternate (1, 2, 1, 2, ...) so a change in
 the machine's load hits both; the medians over `repeats` and their ratio are
 printed. Runs per sweep is even, so 2 workers are never left with one straggler.
+The 1-minute load average is printed with each measurement: on a machine whose
+cores are busy with other work, 2 workers cannot reach 2x and the ratio says
+more about the neighbours than about the sweep.
 """
 
 from __future__ import annotations
 
+import os
 import statistics
 import sys
 import tempfile
@@ -47,7 +51,8 @@ if __name__ == "__main__":
             t = sweep_seconds(workers, runs, duration)
             times[workers].append(t)
             print(f"repeat {rep + 1}/{repeats}: {workers} worker(s): {runs} runs in {t:.1f} s "
-                  f"= {60 * runs / t:.1f} runs/min", flush=True)
+                  f"= {60 * runs / t:.1f} runs/min (load average {os.getloadavg()[0]:.1f} "
+                  f"on {os.cpu_count()} cores)", flush=True)
     med = {w: statistics.median(ts) for w, ts in times.items()}
     ratio = med[1] / med[2]
     print(f"median 1 worker : {med[1]:.1f} s ({60 * runs / med[1]:.1f} runs/min)")
