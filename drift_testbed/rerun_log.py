@@ -88,6 +88,15 @@ def _rr():
     return rerun
 
 
+def rerun_available() -> bool:
+    """Whether rerun-sdk can be imported (this module itself imports it only when used)."""
+    try:
+        _rr()
+    except ConfigError:
+        return False
+    return True
+
+
 def _xyzw(wxyz) -> np.ndarray:
     """MuJoCo quaternions are (w, x, y, z); Rerun wants (x, y, z, w)."""
     q = np.asarray(wxyz, dtype=float)

@@ -215,6 +215,7 @@ def test_single_track_plant_gets_a_box_car(tmp_path):
 
 
 def test_no_mode_means_no_observer():
+    assert rerun_log.rerun_available()
     assert rerun_log.make_observer() is None
     assert rerun_log.make_observer(record=None, spawn=False, connect=None) is None
 
@@ -223,6 +224,7 @@ def test_rerun_missing_is_a_clear_error(monkeypatch, tmp_path):
     monkeypatch.setitem(sys.modules, "rerun", None)  # import rerun raises ImportError
     with pytest.raises(ConfigError, match=r"needs rerun-sdk \(pip install"):
         rerun_log.make_observer(record=tmp_path / "x.rrd")
+    assert not rerun_log.rerun_available()
 
 
 def test_rerun_failing_to_start_is_a_clear_error(monkeypatch, tmp_path):
