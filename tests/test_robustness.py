@@ -148,6 +148,34 @@ def test_single_track_params_keep_the_mujoco_bounds():
 
 # --- the CI robustness set (MuJoCo plant, controller nominal) ----------------------------------
 
+def paper_drift_cut() -> list[str]:
+    """Overrides cutting paper-drift to its approach, first hold, release and handover.
+
+    Built from the scenario file itself, so the set always tests paper-drift's current
+    [nmpc], [supervisor], start speed and first hold level (whatever tuning they got):
+    approach until t1 (full throttle, activation), hold level L for 8 s (scored over
+    the last 6 s), wheel back to 0 over 2 s with the pedal released over 1 s, 4 s more
+    for the supervisor's dwell and handover.
+    """
+    d = load("paper-drift").driver
+    t1, level = d.steer_time_s[1], d.steer_wheel_rad[1]
+    approach = d.throttle_pct[0]
+    return [f"duration_s={t1 + 14.0}",
+            f"driver.steer_time_s=[0.0, {t1}, {t1 + 8.0}, {t1 + 10.0}]",
+            f"driver.steer_wheel_rad=[0.0, {level}, {level}, 0.0]",
+            f"driver.throttle_time_s=[0.0, {t1 - 0.01}, {t1}, {t1 + 8.0}, {t1 + 9.0}]",
+            f"driver.throttle_pct=[{approach}, {approach}, 100.0, 100.0, 0.0]"]
+
+
+def test_paper_drift_cut_keeps_one_scored_hold_and_the_controller():
+    full, cut = load("paper-drift"), load("paper-drift", paper_drift_cut())
+    assert cut.nmpc == full.nmpc and cut.supervisor == full.supervisor
+    assert cut.initial_speed_mps == full.initial_speed_mps
+    t1 = full.driver.steer_time_s[1]
+    assert cut.driver.steer(t1 + 4.0) == full.driver.steer(t1 + 4.0)
+    assert cut.driver.throttle(t1 + 4.0) == 100.0 and cut.driver.throttle(t1 + 9.5) == 0.0
+
+
 ROBUSTNESS_SET = [("friction", 0.8), ("friction", 1.0), ("mass", 0.9), ("mass", 1.1)]
 # Measured failures of the current controller (see docs/robustness.md), kept as strict
 # xfails so they turn into failures the day the controller meets them.
@@ -156,14 +184,16 @@ KNOWN_FAILURES: dict[tuple[str, float], str] = {}
 
 @pytest.fixture(scope="module")
 def robustness_rows(tmp_path_factory):
+    from drift_testbed.scenario import resolve
     from drift_testbed.sweep import parse_vary, run_sweep
 
     out = tmp_path_factory.mktemp("robustness")
     rows = {}
     for name in ("friction", "mass"):
         values = ",".join(str(v) for n, v in ROBUSTNESS_SET if n == name)
-        res = run_sweep(SHORT, [parse_vary(f"{name}={values}")], out / name, workers=2,
-                        plots=False, sweep_plots=False)
+        res = run_sweep(resolve("paper-drift"), [parse_vary(f"{name}={values}")], out / name,
+                        base_overrides=paper_drift_cut(), workers=2, plots=False,
+                        sweep_plots=False)
         assert not res.lost
         for r in res.rows:
             rows[(name, r[name])] = r
