@@ -394,7 +394,7 @@ def _guarded(method):
             print(f"rerun: logging stopped after an error: {self.failed}", file=sys.stderr)
             try:
                 self.rec.disconnect()
-            except Exception:  # noqa: BLE001 - the stream may already be broken
+            except Exception:  # the stream may already be broken; the run goes on
                 pass
             return None
 
