@@ -67,6 +67,12 @@ def planar_dynamics(speed, sideslip, yaw_rate, road_wheel_angle, rear_force_dema
     fyf, fyr, fxr, _, _ = tyre_forces(
         speed, sideslip, yaw_rate, road_wheel_angle, rear_force_demand, vp
     )
+    return rigid_body_dynamics(speed, sideslip, yaw_rate, road_wheel_angle, fyf, fyr, fxr, vp)
+
+
+def rigid_body_dynamics(speed, sideslip, yaw_rate, road_wheel_angle, fyf, fyr, fxr,
+                        vp: VehicleParams):
+    """Eqs. (1a-1c) for given axle forces (planar_dynamics computes them from the tyres)."""
     m, iz = vp.mass_kg, vp.yaw_inertia_kgm2
     a, b = vp.cog_to_front_axle_m, vp.cog_to_rear_axle_m
     d, beta = road_wheel_angle, sideslip
