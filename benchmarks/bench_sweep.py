@@ -16,6 +16,7 @@ more about the neighbours than about the sweep.
 from __future__ import annotations
 
 import os
+import resource
 import statistics
 import sys
 import tempfile
@@ -27,17 +28,23 @@ from drift_testbed.sweep import parse_vary, run_sweep
 SCENARIO = Path(__file__).parent.parent / "tests" / "data" / "short-drift.toml"
 
 
-def sweep_seconds(workers: int, runs: int, duration_s: float) -> float:
+def _children_cpu_s() -> float:
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)  # the pool's workers (and their gcc)
+    return r.ru_utime + r.ru_stime
+
+
+def sweep_seconds(workers: int, runs: int, duration_s: float) -> tuple[float, float]:
+    """(wall seconds, worker CPU seconds) of one sweep."""
     values = ",".join(f"{0.9 + 0.2 * i / max(runs - 1, 1):.4f}" for i in range(runs))
     with tempfile.TemporaryDirectory() as tmp:
-        t0 = time.perf_counter()
+        cpu0, t0 = _children_cpu_s(), time.perf_counter()
         res = run_sweep(SCENARIO, [parse_vary(f"friction={values}")], Path(tmp),
                         base_overrides=[f"duration_s={duration_s}"], workers=workers,
                         plots=False, sweep_plots=False)
-        elapsed = time.perf_counter() - t0
+        elapsed, cpu = time.perf_counter() - t0, _children_cpu_s() - cpu0
     if res.executed != runs or res.lost:
         raise SystemExit(f"sweep incomplete: {res.executed}/{runs} runs, lost {res.lost}")
-    return elapsed
+    return elapsed, cpu
 
 
 if __name__ == "__main__":
@@ -48,10 +55,13 @@ if __name__ == "__main__":
     times: dict[int, list[float]] = {1: [], 2: []}
     for rep in range(repeats):
         for workers in (1, 2):
-            t = sweep_seconds(workers, runs, duration)
+            t, cpu = sweep_seconds(workers, runs, duration)
             times[workers].append(t)
+            # cores the workers actually got: ~workers on an idle machine, less when
+            # other processes compete (then the wall-clock ratio cannot reach 2)
             print(f"repeat {rep + 1}/{repeats}: {workers} worker(s): {runs} runs in {t:.1f} s "
-                  f"= {60 * runs / t:.1f} runs/min (load average {os.getloadavg()[0]:.1f} "
+                  f"= {60 * runs / t:.1f} runs/min, worker CPU {cpu / runs:.1f} s/run, "
+                  f"{cpu / t:.2f} cores used (load average {os.getloadavg()[0]:.1f} "
                   f"on {os.cpu_count()} cores)", flush=True)
     med = {w: statistics.median(ts) for w, ts in times.items()}
     ratio = med[1] / med[2]
