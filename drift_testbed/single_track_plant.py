@@ -23,7 +23,13 @@ import casadi as ca
 import numpy as np
 
 from controller.errors import StateError
-from controller.model import MIN_SPEED_MPS, planar_dynamics, rk4_step, tyre_forces
+from controller.model import (
+    MIN_SPEED_MPS,
+    planar_dynamics,
+    rigid_body_dynamics,
+    rk4_step,
+    tyre_forces,
+)
 from controller.validation import check_fields, require
 from controller.vehicle import VehicleParams
 from drift_testbed.plant_api import PlanarState, Plant
@@ -114,25 +120,13 @@ def plant_vehicle(nominal: VehicleParams, params: SingleTrackPlantParams
 def split_friction_dynamics(speed, sideslip, yaw_rate, road_wheel_angle, rear_force_demand,
                             vp_front: VehicleParams, vp_rear: VehicleParams):
     """controller.model.planar_dynamics with the front tyre forces from vp_front and the
-    rear ones from vp_rear (they may differ only in friction_coefficient).
-
-    The equations of motion are those of planar_dynamics (eqs. 1a-1c); a test checks
-    that both agree when vp_front is vp_rear, so this copy cannot drift silently.
-    """
+    rear ones from vp_rear (they may differ only in friction_coefficient)."""
     fyf = tyre_forces(speed, sideslip, yaw_rate, road_wheel_angle, rear_force_demand,
                       vp_front)[0]
     _, fyr, fxr, _, _ = tyre_forces(speed, sideslip, yaw_rate, road_wheel_angle,
                                     rear_force_demand, vp_rear)
-    vp = vp_rear
-    m, iz = vp.mass_kg, vp.yaw_inertia_kgm2
-    a, b = vp.cog_to_front_axle_m, vp.cog_to_rear_axle_m
-    d, beta = road_wheel_angle, sideslip
-    v = ca.fmax(speed, MIN_SPEED_MPS)
-    v_dot = (-fyf * ca.sin(d - beta) + fxr * ca.cos(beta) + fyr * ca.sin(beta)) / m
-    lateral = fyf * ca.cos(d - beta) - fxr * ca.sin(beta) + fyr * ca.cos(beta)
-    beta_dot = lateral / (m * v) - yaw_rate
-    r_dot = (a * fyf * ca.cos(d) - b * fyr) / iz
-    return ca.vertcat(v_dot, beta_dot, r_dot)
+    return rigid_body_dynamics(speed, sideslip, yaw_rate, road_wheel_angle, fyf, fyr, fxr,
+                               vp_rear)
 
 
 def _pose_step_function(vp: VehicleParams, h: float,
