@@ -56,6 +56,7 @@ QP_TOLERANCE = 1e-6
 # keep one bad measurement from throwing the prediction off.
 DISTURBANCE_LIMIT = np.array([5.0, 2.0, 5.0])
 WEIGHT_NORMALISATIONS = ("squared", "literal")
+DISTURBANCE_CHANNELS = ("speed", "sideslip", "yaw_rate")  # order of d: [dV/dt, dbeta/dt, dr/dt]
 QP_MODES = ("robust", "balance", "speed", "speed_abs")  # HPIPM's solver modes
 
 
@@ -82,6 +83,7 @@ class NmpcSettings:
     | jit | - | compile the preparation Function with the C compiler (about 10x faster) |
     | disturbance_observer | - | offset-free extension (not in the paper), see README |
     | disturbance_filter_time_s | s | time constant of the disturbance estimate |
+    | disturbance_channels | - | observer channels: subset of "speed,sideslip,yaw_rate" (others 0) |
     """
 
     sample_time_s: float = 0.01
@@ -118,6 +120,10 @@ class NmpcSettings:
     # steady tracking offset. Off: the paper's controller exactly.
     disturbance_observer: bool = False
     disturbance_filter_time_s: float = 0.3
+    # Observer channels (default all three = the behaviour before the option existed).
+    # paper-drift tuning (V_ref 19.7 m/s, steer 1.75/2.0/1.25 rad, filter 2 s): all three
+    # 0.073 rad hold RMS; "sideslip,yaw_rate" 0.075 but 1.61 m/s speed RMS; "sideslip" 0.150.
+    disturbance_channels: str = "speed,sideslip,yaw_rate"
 
     def __post_init__(self) -> None:
         check_fields(self)
@@ -137,12 +143,22 @@ class NmpcSettings:
                 "min_terminal_throttle_pct", "must be < max_throttle_pct")
         require(self.qp_mode in QP_MODES, self, "qp_mode",
                 f"must be one of {QP_MODES}, got {self.qp_mode!r}")
+        channels = [c.strip() for c in self.disturbance_channels.split(",") if c.strip()]
+        require(bool(channels) and set(channels) <= set(DISTURBANCE_CHANNELS)
+                and len(set(channels)) == len(channels), self, "disturbance_channels",
+                f"must be a comma-separated subset of {DISTURBANCE_CHANNELS}, "
+                f"got {self.disturbance_channels!r}")
         require(self.weight_normalisation in WEIGHT_NORMALISATIONS, self, "weight_normalisation",
                 f"must be one of {WEIGHT_NORMALISATIONS}, got {self.weight_normalisation!r}")
 
     @property
     def horizon_s(self) -> float:
         return self.horizon_steps * self.sample_time_s
+
+    def disturbance_mask(self) -> np.ndarray:
+        """1.0 for the disturbance channels the observer estimates, 0.0 for the others."""
+        chosen = {c.strip() for c in self.disturbance_channels.split(",")}
+        return np.array([1.0 if c in chosen else 0.0 for c in DISTURBANCE_CHANNELS])
 
     def stage_weights(self) -> np.ndarray:
         """diag(W) for h = [e_V, e_beta, u_delta, u_tau]."""
@@ -204,6 +220,7 @@ class RtiNmpc:
         self._ref = np.zeros(2)
         self._qp = None
         self.disturbance = np.zeros(3)
+        self._disturbance_mask = s.disturbance_mask()
         self._last = None  # (measured state, applied u0) of the previous sample
         self._duals = None
 
@@ -404,7 +421,7 @@ class RtiNmpc:
             return
         x_prev, u_prev = self._last
         pred = np.asarray(self._phi(x_prev, u_prev, self.disturbance)).ravel()
-        error = np.asarray(state, dtype=float)[:3] - pred[:3]
+        error = (np.asarray(state, dtype=float)[:3] - pred[:3]) * self._disturbance_mask
         self.disturbance = np.clip(
             self.disturbance + error / self.settings.disturbance_filter_time_s,
             -DISTURBANCE_LIMIT, DISTURBANCE_LIMIT)
