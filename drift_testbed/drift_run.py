@@ -2,8 +2,12 @@
 
 The loop is explicit (acados/do-mpc style): every controller sample it reads
 the plant's V, beta, r, asks the supervisor who drives, runs one RTI step if
-the controller has authority, logs one preallocated row, then steps the plant
-10 times at 1 kHz integrating the NMPC's rates and interpolating the driver.
+the controller has authority, logs one preallocated row, then holds the
+commands for the 10 plant steps at 1 kHz (zero-order hold, Sec. IV). The held
+value is the one at the middle of the sample: the NMPC's rate integrated over
+half a sample, the driver's table read half a sample ahead, which matches the
+velocity-form model's linear ramp on average (holding the start value would lag
+by 5 ms, the end value lead by 5 ms).
 """
 
 from __future__ import annotations
@@ -57,12 +61,15 @@ def run_drift(scenario: Scenario, observer: RunObserver | None = None,
     n_ctrl = int(round(scenario.duration_s / ts))
     supervisor = Supervisor(scenario.supervisor, vp)
     nmpc = RtiNmpc(scenario.nmpc, vp) if scenario.supervisor.enabled else None
-    eq_solver = EquilibriumSolver(vp)
+    eq_cache = _EquilibriumCache(EquilibriumSolver(vp))
     cmds = CommandIntegrator(scenario.nmpc, 0.0, 0.0)
     rec = Recorder(LOOP_COLUMNS, n_ctrl + 1)
-    t_plant = np.arange(n_ctrl * n_sub) * plant.timestep_s
-    drv_steer = np.interp(t_plant, scenario.driver.steer_time_s, scenario.driver.steer_wheel_rad)
-    drv_thr = np.interp(t_plant, scenario.driver.throttle_time_s, scenario.driver.throttle_pct)
+    t_ctrl = np.arange(n_ctrl) * ts
+    drv = scenario.driver
+    drv_steer = np.interp(t_ctrl, drv.steer_time_s, drv.steer_wheel_rad)
+    drv_thr = np.interp(t_ctrl, drv.throttle_time_s, drv.throttle_pct)
+    mid_steer = np.interp(t_ctrl + ts / 2, drv.steer_time_s, drv.steer_wheel_rad)
+    mid_thr = np.interp(t_ctrl + ts / 2, drv.throttle_time_s, drv.throttle_pct)
     has_qpos = hasattr(plant, "data")
     qpos = np.full((n_ctrl + 1, plant.model.nq), np.nan) if has_qpos else None
     events: list[tuple[float, str]] = []
@@ -72,14 +79,13 @@ def run_drift(scenario: Scenario, observer: RunObserver | None = None,
         obs.on_event(t, text, level)
 
     obs.on_start(scenario, plant)
-    eq = None
     interrupted = False
     t_wall = time.perf_counter()
     try:
         for k in range(n_ctrl):
             t = k * ts
             v, beta, r = plant.measure()
-            d_steer, d_thr = drv_steer[k * n_sub], drv_thr[k * n_sub]
+            d_steer, d_thr = drv_steer[k], drv_thr[k]
             dec = supervisor.update(t, v, beta, r, d_steer, d_thr)
             if dec.just_activated:
                 cmds.set(d_steer, d_thr)
@@ -101,7 +107,7 @@ def run_drift(scenario: Scenario, observer: RunObserver | None = None,
             plan = None
             if dec.mode is not Mode.DRIVER:
                 row.update(speed_ref_mps=dec.speed_ref_mps, sideslip_ref_rad=dec.sideslip_ref_rad)
-                eq = eq_solver.track(dec.speed_ref_mps, dec.sideslip_ref_rad, eq)
+                eq = eq_cache.get(dec.speed_ref_mps, dec.sideslip_ref_rad)
                 row["yaw_rate_eq_radps"] = eq.yaw_rate_radps if eq else math.nan
                 try:
                     nmpc.set_reference(dec.speed_ref_mps, dec.sideslip_ref_rad)
@@ -125,15 +131,14 @@ def run_drift(scenario: Scenario, observer: RunObserver | None = None,
             if qpos is not None:
                 qpos[k] = plant.data.qpos
             obs.on_step(row, plant, plan, dec.mode.value)
-            controlling = supervisor.mode is not Mode.DRIVER
-            for i in range(n_sub):
-                j = k * n_sub + i
-                if controlling:
-                    cmds.integrate(u, plant.timestep_s)
-                steer_w = blend(drv_steer[j], cmds.steer_wheel_rad, weight)
-                plant.apply(vp.steering_ratio * steer_w, blend(drv_thr[j], cmds.throttle_pct,
-                                                               weight))
-                plant.step()
+            if supervisor.mode is not Mode.DRIVER:
+                cmds.integrate(u, ts / 2)
+            held = cmds.value.copy()
+            if supervisor.mode is not Mode.DRIVER:
+                cmds.integrate(u, ts / 2)
+            steer_w = blend(mid_steer[k], held[0], weight)
+            plant.apply(vp.steering_ratio * steer_w, blend(mid_thr[k], held[1], weight))
+            plant.step(n_sub)
             if progress is not None and k % 200 == 0:
                 progress(k / n_ctrl, f"t = {t:5.1f} s  mode = {dec.mode.value}")
     except KeyboardInterrupt:
@@ -148,6 +153,24 @@ def run_drift(scenario: Scenario, observer: RunObserver | None = None,
     metrics["interrupted"] = interrupted
     return DriftResult(rec, metrics, events, qpos[: rec.rows] if qpos is not None else None,
                        interrupted)
+
+
+class _EquilibriumCache:
+    """The drift equilibrium of the current references, re-solved only when they move
+    (by more than 1e-3 rad or 1e-2 m/s), from the previous one (a single Newton solve)."""
+
+    def __init__(self, solver: EquilibriumSolver):
+        self.solver = solver
+        self._key = None
+        self._eq = None
+
+    def get(self, speed_ref: float, sideslip_ref: float):
+        key = (speed_ref, sideslip_ref)
+        if self._key is None or abs(key[0] - self._key[0]) > 1e-2 or abs(
+                key[1] - self._key[1]) > 1e-3:
+            self._eq = self.solver.track(speed_ref, sideslip_ref, self._eq)
+            self._key = key
+        return self._eq
 
 
 def hold_windows(scenario: Scenario, active_span) -> list[list[float]]:
