@@ -43,6 +43,7 @@ def _plant_benchmarks(progress) -> dict:
     except ImportError:
         return out
     progress(0.9, "MuJoCo plant alone")
+    plant_real_time_factor(1.0)  # warm-up: the first steps pay for caches (~20 % low)
     out["plant_real_time_factor"] = plant_real_time_factor()
     try:
         from drift_testbed.drift_run import closed_loop_real_time_factor
