@@ -574,12 +574,33 @@ def summarise(rows: list[dict], param_names: list[str], planned: int) -> dict:
                                f"{SUCCESS_HOLD_SIDESLIP_RMS_RAD} rad, deactivated, no "
                                "controller abort / plant stop / error"),
         "failure_reasons": reasons,
+        # each criterion on its own (not only the first one that failed), so a sweep
+        # shows e.g. drifts held well but never handed back
+        "criteria_pass_rate": _criteria_rates(rows),
         "hold_sideslip_rms_error_rad": _stats([r["hold_sideslip_rms_error_rad"] for r in rows]),
         "speed_rms_error_mps": _stats([r["speed_rms_error_mps"] for r in rows]),
         "success_by_parameter": per_param,
         "worst_runs": [{k: r.get(k) for k in ["run_id", "seed", *param_names, "success",
                                               "failure_reason", "hold_sideslip_rms_error_rad",
                                               "max_abs_sideslip_rad"]} for r in worst],
+    }
+
+
+def _criteria_rates(rows: list[dict]) -> dict | None:
+    if not rows:
+        return None
+    ran = [r for r in rows if not r.get("error")]
+
+    def rate(test) -> float | None:
+        return sum(bool(test(r)) for r in ran) / len(ran) if ran else None
+
+    hold_ok = SUCCESS_HOLD_SIDESLIP_RMS_RAD
+    return {
+        "activated": rate(lambda r: r["activated_at_s"] is not None),
+        "not_spun_out": rate(lambda r: not r["spun_out"]),
+        "hold_within_threshold": rate(lambda r: r["hold_sideslip_rms_error_rad"] is not None
+                                      and r["hold_sideslip_rms_error_rad"] <= hold_ok),
+        "deactivated": rate(lambda r: r["deactivated_at_s"] is not None),
     }
 
 

@@ -197,6 +197,8 @@ def test_sweep_writes_runs_csv_summary_and_resume_skips_finished_runs(tmp_path, 
     summary = json.loads((out / "summary.json").read_text())
     assert summary["runs_finished"] == 2 and summary["success_rate"] == 0.0
     assert len(summary["worst_runs"]) == 2
+    crit = summary["criteria_pass_rate"]
+    assert crit["activated"] == 1.0 and crit["deactivated"] == 0.0
     assert (out / "errors.png").stat().st_size > 0 and (out / "success_map.png").exists()
 
     stamps = {r["run_id"]: (out / "runs" / r["run_id"] / "run.json").stat().st_mtime_ns
