@@ -672,6 +672,10 @@ def sweep_figures(out: Path, rows: list[dict], param_names: list[str]) -> list[P
                                   (axes[1], speed, "speed RMS error (active) [m/s]", None)):
         finite = data[np.isfinite(data)]
         bins = max(5, min(30, finite.size // 2)) if finite.size else 5
+        if line is not None and finite.size:
+            # bin edges on multiples of half the threshold, so no bar straddles it
+            width = line / 2 * max(1, math.ceil(finite.max() / (line / 2) / 40))
+            bins = np.arange(0.0, finite.max() + width, width)
         ax.hist([data[ok & np.isfinite(data)], data[~ok & np.isfinite(data)]], bins=bins,
                 stacked=True, color=["tab:green", "tab:red"], label=["success", "failure"])
         if line is not None:
