@@ -19,6 +19,9 @@ right-hand drifts the mirror image of left-hand ones.
 
 Deactivation: |delta_d| <= tol, tau_d <= tol and |beta| <= tol held for
 `deactivation_dwell_s` (paper: "for a duration Delta t"; its value is ours).
+The beta of that test is low-pass filtered (`deactivation_filter_time_s`): with
+sensor noise of 0.01 rad the raw value leaves a 0.02 rad band often enough that
+a straight-driving car would never be released.
 """
 
 from __future__ import annotations
@@ -50,6 +53,7 @@ class SupervisorSettings:
     | deactivation_steer_tol_rad | rad | |delta_d| counted as zero (steering wheel) |
     | deactivation_throttle_tol_pct | % | tau_d counted as released |
     | deactivation_sideslip_tol_rad | rad | |beta| counted as approximately zero |
+    | deactivation_filter_time_s | s | time constant of the beta low-pass used for that test |
     | handover_time_s | s | duration of the linear blend back to the driver |
     """
 
@@ -63,6 +67,7 @@ class SupervisorSettings:
     deactivation_steer_tol_rad: float = 0.05
     deactivation_throttle_tol_pct: float = 1.0
     deactivation_sideslip_tol_rad: float = 0.02
+    deactivation_filter_time_s: float = 0.2
     handover_time_s: float = 1.0
 
     def __post_init__(self) -> None:
@@ -75,6 +80,8 @@ class SupervisorSettings:
                      "deactivation_throttle_tol_pct", "deactivation_sideslip_tol_rad"):
             require(getattr(self, name) > 0, self, name, "must be > 0")
         require(self.handover_time_s >= 0, self, "handover_time_s", "must be >= 0")
+        require(self.deactivation_filter_time_s >= 0, self, "deactivation_filter_time_s",
+                "must be >= 0")
 
 
 def max_steady_lateral_accel(vehicle: VehicleParams, rear_force_n: float) -> float:
@@ -116,6 +123,8 @@ class Supervisor:
         self.speed_ref_mps = math.nan
         self._calm_since: float | None = None
         self._handover_start = math.nan
+        self._beta_filtered = 0.0
+        self._last_time: float | None = None
 
     def activation_threshold(self, speed_mps, sideslip_rad, driver_throttle_pct) -> float:
         fxr = float(self.vehicle.motor.rear_force_n(driver_throttle_pct, speed_mps))
@@ -133,6 +142,14 @@ class Supervisor:
                driver_throttle_pct: float) -> Decision:
         s = self.settings
         threshold = self.activation_threshold(speed_mps, sideslip_rad, driver_throttle_pct)
+        dt = 0.0 if self._last_time is None else max(time_s - self._last_time, 0.0)
+        self._last_time = time_s
+        tf = s.deactivation_filter_time_s
+        alpha = 1.0 if tf == 0 else min(1.0, dt / tf) if dt > 0 else 0.0
+        if self.mode is Mode.DRIVER:
+            self._beta_filtered = sideslip_rad  # starts from the state at activation
+        else:
+            self._beta_filtered += alpha * (sideslip_rad - self._beta_filtered)
         just_on = just_off = False
         if self.mode is Mode.DRIVER:
             if (s.enabled and driver_throttle_pct >= s.full_throttle_pct
@@ -144,7 +161,7 @@ class Supervisor:
         elif self.mode is Mode.ACTIVE:
             calm = (abs(driver_steer_rad) <= s.deactivation_steer_tol_rad
                     and driver_throttle_pct <= s.deactivation_throttle_tol_pct
-                    and abs(sideslip_rad) <= s.deactivation_sideslip_tol_rad)
+                    and abs(self._beta_filtered) <= s.deactivation_sideslip_tol_rad)
             if not calm:
                 self._calm_since = None
             elif self._calm_since is None:

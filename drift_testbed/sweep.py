@@ -290,11 +290,15 @@ def execute_run(task: dict) -> dict:
 
 
 def _recording_observer(path: Path):
-    try:
-        from drift_testbed.rerun_log import make_observer
-    except ImportError:
+    from drift_testbed.rerun_log import make_observer, rerun_available
+
+    if not rerun_available():
         return None
-    return make_observer(record=path)
+    try:
+        return make_observer(record=path)
+    except ConfigError as exc:  # a failed recording must not fail the run it records
+        print(f"sweep: warning: no recording for {path.parent.name}: {exc}", file=sys.stderr)
+        return None
 
 
 def write_run_outputs(out: Path, scenario, result, plots: bool) -> None:
@@ -321,11 +325,10 @@ def write_run_outputs(out: Path, scenario, result, plots: bool) -> None:
 
 
 def recording_available() -> bool:
-    try:
-        from drift_testbed.rerun_log import make_observer  # noqa: F401
-    except ImportError:
-        return False
-    return True
+    # rerun_log imports without rerun-sdk (it loads rerun lazily): ask it
+    from drift_testbed.rerun_log import rerun_available
+
+    return rerun_available()
 
 
 # --- executors ---------------------------------------------------------------------------

@@ -2,6 +2,7 @@
 
 import math
 
+import numpy as np
 import pytest
 
 from controller.errors import ConfigError
@@ -110,3 +111,15 @@ def test_blend():
 def test_bad_settings(field, value):
     with pytest.raises(ConfigError, match=field):
         SupervisorSettings(**{field: value})
+
+
+def test_noisy_sideslip_still_releases_but_real_sideslip_does_not():
+    rng = np.random.default_rng(0)
+    for true_beta, released in ((0.0, True), (0.05, False)):
+        sup = Supervisor()
+        drive(sup, 0.0, r=0.5, steer=2.0, thr=100.0)
+        modes = []
+        for k in range(1, 301):  # 3 s at 100 Hz, driver calm, beta noise 0.012 rad
+            beta = true_beta + rng.normal(0.0, 0.012)
+            modes.append(drive(sup, 0.01 * k, beta=beta).mode)
+        assert (Mode.HANDOVER in modes or Mode.DRIVER in modes) is released
