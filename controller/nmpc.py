@@ -28,17 +28,14 @@ so that the next linearisation starts gap-free.
 
 from __future__ import annotations
 
-import atexit
 import dataclasses
-import functools
 import math
-import shutil
-import tempfile
 import time
 
 import casadi as ca
 import numpy as np
 
+from controller.compiled import compiled
 from controller.errors import ConfigError, StateError
 from controller.model import MIN_SPEED_MPS, NU, NX, disturbed_step_function
 from controller.validation import check_fields, require
@@ -80,7 +77,7 @@ class NmpcSettings:
     | qp_max_iterations | - | HPIPM iteration cap (cap reached = failed solve) |
     | qp_mode | - | HPIPM mode: robust, balance, speed, speed_abs |
     | qp_warm_start | - | start HPIPM from the previous sample's multipliers |
-    | jit | - | compile the preparation Function with the C compiler (about 10x faster) |
+    | jit | - | compile the preparation Function to C, cached on disk (about 10x faster) |
     | disturbance_observer | - | offset-free extension (not in the paper), see README |
     | disturbance_filter_time_s | s | time constant of the disturbance estimate |
     | disturbance_channels | - | observer channels: subset of "speed,sideslip,yaw_rate" (others 0) |
@@ -190,15 +187,6 @@ class SolveInfo:
         return self.preparation_ms + self.feedback_ms
 
 
-@functools.cache
-def _jit_directory() -> str:
-    """One private build folder per process (CasADi's shell compiler writes its C and .so
-    files there, not into the user's working directory), removed at exit."""
-    path = tempfile.mkdtemp(prefix="drift-testbed-jit-")
-    atexit.register(shutil.rmtree, path, ignore_errors=True)
-    return path
-
-
 class RtiNmpc:
     """Real-Time Iteration NMPC of the velocity-form single-track model."""
 
@@ -282,15 +270,11 @@ class RtiNmpc:
 
         self._a_sparsity = ca.sparsify(ca.DM(ca.Function("p", [X, U, dist], [a_qp])(
             np.ones((NX, n + 1)), np.ones((NU, n)), np.zeros(3)))).sparsity()
-        opts = {}
-        if s.jit:
-            # 'shell' calls the system C compiler once at start-up (a few seconds)
-            # cleanup is left to _jit_directory: CasADi would warn at exit after rmtree
-            opts = {"jit": True, "compiler": "shell", "jit_cleanup": False,
-                    "jit_options": {"flags": ["-O2"], "directory": _jit_directory(),
-                                    "cleanup": False}}
         self._prepare_fn = ca.Function("rti_preparation", [X, U, ref, dist],
-                                       [a_qp, rhs, g, cost], opts)
+                                       [a_qp, rhs, g, cost])
+        if s.jit:
+            # C code compiled once per distinct problem and cached on disk (controller.compiled)
+            self._prepare_fn = compiled(self._prepare_fn)
         h_diag = []
         for _ in range(n):
             h_diag += [w_stage[0], w_stage[1]] + [0.0] * (NX - 2) + [w_stage[2], w_stage[3]]
