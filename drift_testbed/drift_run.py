@@ -157,7 +157,8 @@ def run_drift(scenario: Scenario, observer: RunObserver | None = None,
 
 class _EquilibriumCache:
     """The drift equilibrium of the current references, re-solved only when they move
-    (by more than 1e-3 rad or 1e-2 m/s), from the previous one (a single Newton solve)."""
+    (by more than 5e-3 rad or 5e-2 m/s), from the previous one (a single Newton solve).
+    It is only logged (r_eq in plots and recordings), so that resolution is plenty."""
 
     def __init__(self, solver: EquilibriumSolver):
         self.solver = solver
@@ -166,8 +167,8 @@ class _EquilibriumCache:
 
     def get(self, speed_ref: float, sideslip_ref: float):
         key = (speed_ref, sideslip_ref)
-        if self._key is None or abs(key[0] - self._key[0]) > 1e-2 or abs(
-                key[1] - self._key[1]) > 1e-3:
+        if self._key is None or abs(key[0] - self._key[0]) > 5e-2 or abs(
+                key[1] - self._key[1]) > 5e-3:
             self._eq = self.solver.track(speed_ref, sideslip_ref, self._eq)
             self._key = key
         return self._eq
