@@ -11,9 +11,11 @@ def test_sigint_keeps_outputs(tmp_path):
     out = tmp_path / "run"
     p = subprocess.Popen([sys.executable, "-m", "drift_testbed.cli", "run", "paper-drift",
                           "--out", str(out), "--set", "duration_s=120"],
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    # wait until the loop itself runs (progress lines), not the start-up JIT compile,
-    # during which the C library's system() ignores SIGINT
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         # as in a terminal: CI may start us with SIGINT ignored, which
+                         # Python (and so the child) would otherwise inherit
+                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    # wait until the loop itself runs (progress lines), not the start-up code build
     deadline = time.time() + 120
     for line in p.stderr:
         if "t = " in line and "t =   0.0" not in line:
