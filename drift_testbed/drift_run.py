@@ -23,6 +23,7 @@ from controller.equilibrium import EquilibriumSolver
 from controller.errors import StateError
 from controller.nmpc import RtiNmpc
 from controller.supervisor import Mode, Supervisor, blend
+from drift_testbed.interrupt import SigintFlag
 from drift_testbed.loop import LOOP_COLUMNS, CommandIntegrator, nmpc_summary
 from drift_testbed.observer import RunObserver
 from drift_testbed.plant_api import PlanarState
@@ -81,73 +82,77 @@ def run_drift(scenario: Scenario, observer: RunObserver | None = None,
     obs.on_start(scenario, plant)
     interrupted = False
     t_wall = time.perf_counter()
-    try:
-        for k in range(n_ctrl):
-            t = k * ts
-            v, beta, r = plant.measure()
-            d_steer, d_thr = drv_steer[k], drv_thr[k]
-            dec = supervisor.update(t, v, beta, r, d_steer, d_thr)
-            if dec.just_activated:
-                cmds.set(d_steer, d_thr)
-                nmpc.reset(np.array([v, beta, r, d_steer, d_thr]),
-                           (dec.speed_ref_mps, dec.sideslip_ref_rad))
-                event(t, f"activated: V_ref = {dec.speed_ref_mps:.2f} m/s, "
-                         f"|r| = {abs(r):.3f} > lambda r_ss,max = "
-                         f"{dec.activation_yaw_rate_radps:.3f} rad/s")
-            if dec.just_deactivated:
-                event(t, "deactivation condition held: handing authority back to the driver")
-            row = {"time_s": t, "speed_mps": v, "sideslip_rad": beta, "yaw_rate_radps": r,
-                   "driver_steer_rad": d_steer, "driver_throttle_pct": d_thr,
-                   "mode": MODE_CODE[dec.mode], "active": float(dec.mode is not Mode.DRIVER),
-                   "yaw_rate_activation_radps": dec.activation_yaw_rate_radps,
-                   "x_m": plant.position_m()[0], "y_m": plant.position_m()[1],
-                   "heading_rad": plant.heading_rad(),
-                   "road_wheel_angle_rad": plant.road_wheel_angle_rad()}
-            u = np.zeros(2)
-            plan = None
-            if dec.mode is not Mode.DRIVER:
-                row.update(speed_ref_mps=dec.speed_ref_mps, sideslip_ref_rad=dec.sideslip_ref_rad)
-                eq = eq_cache.get(dec.speed_ref_mps, dec.sideslip_ref_rad)
-                row["yaw_rate_eq_radps"] = eq.yaw_rate_radps if eq else math.nan
-                try:
-                    nmpc.set_reference(dec.speed_ref_mps, dec.sideslip_ref_rad)
-                    u, info = nmpc.step(np.array([v, beta, r, *cmds.value]))
-                except StateError as exc:
-                    supervisor.abort()
-                    event(t, f"controller aborted, driver has authority: {exc}", "warn")
-                else:
-                    plan = nmpc.predicted_states
-                    row.update(solve_time_ms=info.total_ms, preparation_ms=info.preparation_ms,
-                               feedback_ms=info.feedback_ms, qp_iterations=info.qp_iterations,
-                               qp_failed=float(not info.success), cost=info.cost)
-                    if not info.success:
-                        event(t, f"QP failed (status {info.qp_status}): shifted previous plan "
-                                 "applied", "warn")
-            weight = dec.driver_weight if supervisor.mode is not Mode.DRIVER else 1.0
-            steer_w = blend(d_steer, cmds.steer_wheel_rad, weight)
-            row.update(applied_steer_rad=steer_w,
-                       applied_throttle_pct=blend(d_thr, cmds.throttle_pct, weight))
-            rec.append(row)
-            if qpos is not None:
-                qpos[k] = plant.data.qpos
-            obs.on_step(row, plant, plan, dec.mode.value)
-            if supervisor.mode is not Mode.DRIVER:
-                cmds.integrate(u, ts / 2)
-            held = cmds.value.copy()
-            if supervisor.mode is not Mode.DRIVER:
-                cmds.integrate(u, ts / 2)
-            steer_w = blend(mid_steer[k], held[0], weight)
-            plant.apply(vp.steering_ratio * steer_w, blend(mid_thr[k], held[1], weight))
-            plant.step(n_sub)
-            if progress is not None and k % 200 == 0:
-                progress(k / n_ctrl, f"t = {t:5.1f} s  mode = {dec.mode.value}")
-    except KeyboardInterrupt:
-        interrupted = True
-        event(rec.column("time_s")[-1] if rec.rows else 0.0, "interrupted by the user", "warn")
-    except StateError as exc:
-        event(plant.time_s, f"plant stopped: {exc}", "warn")
-    finally:
-        obs.on_end()
+    with SigintFlag() as stop:
+        try:
+            for k in range(n_ctrl):
+                if stop.requested:
+                    raise KeyboardInterrupt
+                t = k * ts
+                v, beta, r = plant.measure()
+                d_steer, d_thr = drv_steer[k], drv_thr[k]
+                dec = supervisor.update(t, v, beta, r, d_steer, d_thr)
+                if dec.just_activated:
+                    cmds.set(d_steer, d_thr)
+                    nmpc.reset(np.array([v, beta, r, d_steer, d_thr]),
+                               (dec.speed_ref_mps, dec.sideslip_ref_rad))
+                    event(t, f"activated: V_ref = {dec.speed_ref_mps:.2f} m/s, "
+                             f"|r| = {abs(r):.3f} > lambda r_ss,max = "
+                             f"{dec.activation_yaw_rate_radps:.3f} rad/s")
+                if dec.just_deactivated:
+                    event(t, "deactivation condition held: handing authority back to the driver")
+                row = {"time_s": t, "speed_mps": v, "sideslip_rad": beta, "yaw_rate_radps": r,
+                       "driver_steer_rad": d_steer, "driver_throttle_pct": d_thr,
+                       "mode": MODE_CODE[dec.mode], "active": float(dec.mode is not Mode.DRIVER),
+                       "yaw_rate_activation_radps": dec.activation_yaw_rate_radps,
+                       "x_m": plant.position_m()[0], "y_m": plant.position_m()[1],
+                       "heading_rad": plant.heading_rad(),
+                       "road_wheel_angle_rad": plant.road_wheel_angle_rad()}
+                u = np.zeros(2)
+                plan = None
+                if dec.mode is not Mode.DRIVER:
+                    row.update(speed_ref_mps=dec.speed_ref_mps,
+                               sideslip_ref_rad=dec.sideslip_ref_rad)
+                    eq = eq_cache.get(dec.speed_ref_mps, dec.sideslip_ref_rad)
+                    row["yaw_rate_eq_radps"] = eq.yaw_rate_radps if eq else math.nan
+                    try:
+                        nmpc.set_reference(dec.speed_ref_mps, dec.sideslip_ref_rad)
+                        u, info = nmpc.step(np.array([v, beta, r, *cmds.value]))
+                    except StateError as exc:
+                        supervisor.abort()
+                        event(t, f"controller aborted, driver has authority: {exc}", "warn")
+                    else:
+                        plan = nmpc.predicted_states
+                        row.update(solve_time_ms=info.total_ms, preparation_ms=info.preparation_ms,
+                                   feedback_ms=info.feedback_ms, qp_iterations=info.qp_iterations,
+                                   qp_failed=float(not info.success), cost=info.cost)
+                        if not info.success:
+                            event(t, f"QP failed (status {info.qp_status}): shifted previous plan "
+                                     "applied", "warn")
+                weight = dec.driver_weight if supervisor.mode is not Mode.DRIVER else 1.0
+                steer_w = blend(d_steer, cmds.steer_wheel_rad, weight)
+                row.update(applied_steer_rad=steer_w,
+                           applied_throttle_pct=blend(d_thr, cmds.throttle_pct, weight))
+                rec.append(row)
+                if qpos is not None:
+                    qpos[k] = plant.data.qpos
+                obs.on_step(row, plant, plan, dec.mode.value)
+                if supervisor.mode is not Mode.DRIVER:
+                    cmds.integrate(u, ts / 2)
+                held = cmds.value.copy()
+                if supervisor.mode is not Mode.DRIVER:
+                    cmds.integrate(u, ts / 2)
+                steer_w = blend(mid_steer[k], held[0], weight)
+                plant.apply(vp.steering_ratio * steer_w, blend(mid_thr[k], held[1], weight))
+                plant.step(n_sub)
+                if progress is not None and k % 200 == 0:
+                    progress(k / n_ctrl, f"t = {t:5.1f} s  mode = {dec.mode.value}")
+        except KeyboardInterrupt:
+            interrupted = True
+            event(rec.column("time_s")[-1] if rec.rows else 0.0, "interrupted by the user", "warn")
+        except StateError as exc:
+            event(plant.time_s, f"plant stopped: {exc}", "warn")
+        finally:
+            obs.on_end()
     wall = time.perf_counter() - t_wall
     metrics = drift_metrics(scenario, rec, wall, events)
     metrics["interrupted"] = interrupted
