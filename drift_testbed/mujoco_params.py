@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 
 from controller.validation import check_fields, require
+from drift_testbed.sensors import check_shared_plant_fields
 
 
 @dataclasses.dataclass(frozen=True)
@@ -64,21 +65,9 @@ class MujocoPlantParams:
 
     def __post_init__(self) -> None:
         check_fields(self)
-        for name in (
-            "friction_scale",
-            "front_friction_scale",
-            "rear_friction_scale",
-            "mass_scale",
-            "yaw_inertia_scale",
-            "steering_bandwidth_hz",
-            "steering_rate_limit_radps",
-            "air_density_kgpm3",
-        ):
+        check_shared_plant_fields(self)
+        for name in ("steering_bandwidth_hz", "steering_rate_limit_radps", "air_density_kgpm3"):
             require(getattr(self, name) > 0, self, name, "must be > 0")
-        for name in ("friction_scale", "front_friction_scale", "rear_friction_scale"):
-            require(getattr(self, name) <= 3.0, self, name, "must be <= 3")
-        require(0.2 <= self.mass_scale <= 5.0, self, "mass_scale", "must be in [0.2, 5]")
-        require(abs(self.cog_shift_m) <= 0.5, self, "cog_shift_m", "must be within +/- 0.5 m")
         if self.cog_height_m is not None:
             require(
                 isinstance(self.cog_height_m, int | float)
@@ -106,15 +95,6 @@ class MujocoPlantParams:
             "steering_bandwidth_hz",
             "must be <= 100 Hz (the filter is integrated at 1 kHz)",
         )
-        for name in (
-            "steering_delay_s",
-            "drag_area_m2",
-            "noise_speed_mps",
-            "noise_sideslip_rad",
-            "noise_yaw_rate_radps",
-            "latency_s",
-        ):
+        for name in ("steering_delay_s", "drag_area_m2"):
             require(getattr(self, name) >= 0, self, name, "must be >= 0")
         require(self.steering_delay_s <= 1.0, self, "steering_delay_s", "must be <= 1 s")
-        require(self.latency_s <= 1.0, self, "latency_s", "must be <= 1 s")
-        require(self.seed >= 0, self, "seed", "must be >= 0")

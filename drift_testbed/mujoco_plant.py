@@ -29,6 +29,7 @@ from controller.vehicle import MotorParams, VehicleParams
 from drift_testbed.mjcf_variants import CHASSIS, CORNERS, FRONT, REAR, build_model
 from drift_testbed.mujoco_params import MujocoPlantParams
 from drift_testbed.plant_api import PlanarState, Plant
+from drift_testbed.sensors import DelayedNoisySensor
 
 SETTLE_S = 1.0
 _WARNING_NAMES = {
@@ -126,14 +127,7 @@ class MujocoPlant(Plant):
 
         self._drag_k = 0.5 * self.params.air_density_kgpm3 * self.params.drag_area_m2
         self._delay_steps = int(round(self.params.steering_delay_s / self.timestep_s))
-        self._latency_steps = int(round(self.params.latency_s / self.timestep_s))
-        self._noise_std = np.array(
-            [
-                self.params.noise_speed_mps,
-                self.params.noise_sideslip_rad,
-                self.params.noise_yaw_rate_radps,
-            ]
-        )
+        self._sensor = DelayedNoisySensor(self.params, self.timestep_s)
         self._settle()
         self.reset(PlanarState(speed_mps=0.0))
 
@@ -201,10 +195,7 @@ class MujocoPlant(Plant):
         self._delay = collections.deque([delta] * self._delay_steps)
         self._torque = 0.0
         self._warnings = self._warning_count()
-        self._rng = np.random.default_rng(self.params.seed)
-        self._history = collections.deque(maxlen=self._latency_steps + 1)
-        if self._latency_steps:
-            self._history.extend([self._truth()] * (self._latency_steps + 1))
+        self._sensor.reset(self._truth())
         self._check("reset")
 
     def apply(self, road_wheel_angle_rad: float, throttle_pct: float) -> None:
@@ -223,6 +214,7 @@ class MujocoPlant(Plant):
         qvel, ctrl, xfrc = d.qvel, d.ctrl, d.xfrc_applied
         act_vel = d.actuator_velocity
         tin, tout, teval = self._torque_in, self._torque_out, self._torque_eval
+        delayed = self._sensor.delayed
         for _ in range(n):
             target = self._steer_cmd
             if self._delay_steps:
@@ -246,8 +238,8 @@ class MujocoPlant(Plant):
                 xfrc[chassis, 0] = k * vx
                 xfrc[chassis, 1] = k * vy
             mujoco.mj_step(m, d)
-            if self._latency_steps:
-                self._history.append(self._truth())
+            if delayed:
+                self._sensor.record(self._truth())
         self._check("step")
 
     @property
@@ -292,10 +284,7 @@ class MujocoPlant(Plant):
 
     def measure(self) -> np.ndarray:
         """[V, beta, r] as the controller sees them: latency_s old, plus noise."""
-        y = self._history[0].copy() if self._latency_steps else self._truth()
-        if self._noise_std.any():
-            y += self._rng.normal(0.0, 1.0, 3) * self._noise_std
-        return y
+        return self._sensor.read(self._truth())
 
     # --- extra accessors ----------------------------------------------------------
     def throttle_pct(self) -> float:

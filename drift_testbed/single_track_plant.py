@@ -15,7 +15,6 @@ With every field at its default the plant is the nominal model, bit for bit.
 
 from __future__ import annotations
 
-import collections
 import dataclasses
 import math
 
@@ -33,6 +32,7 @@ from controller.model import (
 from controller.validation import check_fields, require
 from controller.vehicle import VehicleParams
 from drift_testbed.plant_api import PlanarState, Plant
+from drift_testbed.sensors import DelayedNoisySensor, check_shared_plant_fields
 
 
 @dataclasses.dataclass(frozen=True)
@@ -74,20 +74,9 @@ class SingleTrackPlantParams:
     def __post_init__(self) -> None:
         check_fields(self)
         require(0 < self.timestep_s <= 0.01, self, "timestep_s", "must be in (0, 0.01]")
-        # Same bounds as MujocoPlantParams so a sweep valid on one plant is valid on both.
-        for name in ("friction_scale", "front_friction_scale", "rear_friction_scale"):
-            require(0 < getattr(self, name) <= 3.0, self, name, "must be in (0, 3]")
-        require(0.2 <= self.mass_scale <= 5.0, self, "mass_scale", "must be in [0.2, 5]")
-        require(self.yaw_inertia_scale > 0, self, "yaw_inertia_scale", "must be > 0")
-        require(abs(self.cog_shift_m) <= 0.5, self, "cog_shift_m", "must be within +/- 0.5 m")
+        check_shared_plant_fields(self)
         # MotorParams needs positive limits, so unlike the MuJoCo plant 0 is not allowed.
         require(self.motor_torque_scale > 0, self, "motor_torque_scale", "must be > 0")
-        for name in ("noise_speed_mps", "noise_sideslip_rad", "noise_yaw_rate_radps",
-                     "latency_s"):
-            require(getattr(self, name) >= 0, self, name, "must be >= 0")
-        require(self.latency_s <= 1.0, self, "latency_s", "must be <= 1 s")
-        require(self.seed >= 0, self, "seed", "must be >= 0")
-
 
 def plant_vehicle(nominal: VehicleParams, params: SingleTrackPlantParams
                   ) -> tuple[VehicleParams, VehicleParams]:
@@ -161,11 +150,7 @@ class SingleTrackPlant(Plant):
         self.front_vehicle, self.rear_vehicle = plant_vehicle(self.vehicle, self.params)
         self._step = _pose_step_function(self.rear_vehicle, self.timestep_s,
                                          self.front_vehicle)
-        self._latency_steps = int(round(self.params.latency_s / self.timestep_s))
-        self._noise_std = np.array([self.params.noise_speed_mps, self.params.noise_sideslip_rad,
-                                    self.params.noise_yaw_rate_radps])
-        self._rng = np.random.default_rng(self.params.seed)
-        self._history: collections.deque = collections.deque(maxlen=self._latency_steps + 1)
+        self._sensor = DelayedNoisySensor(self.params, self.timestep_s)
         self._s = np.zeros(6)
         self._cmd = np.zeros(2)
         self._t = 0.0
@@ -177,12 +162,7 @@ class SingleTrackPlant(Plant):
         self._cmd = np.array([state.road_wheel_angle_rad, 0.0])
         self._steps = 0
         self._check()
-        # Same conventions as MujocoPlant: the noise restarts from the seed at every
-        # reset, and before the first step the delayed output is the initial state.
-        self._rng = np.random.default_rng(self.params.seed)
-        self._history.clear()
-        if self._latency_steps:
-            self._history.extend([self._s[:3].copy()] * (self._latency_steps + 1))
+        self._sensor.reset(self._s[:3])
 
     def apply(self, road_wheel_angle_rad: float, throttle_pct: float) -> None:
         self._cmd = np.array([road_wheel_angle_rad, throttle_pct], dtype=float)
@@ -191,8 +171,8 @@ class SingleTrackPlant(Plant):
         for _ in range(n):
             self._s = np.asarray(self._step(self._s, self._cmd)).ravel()
             self._steps += 1
-            if self._latency_steps:
-                self._history.append(self._s[:3].copy())
+            if self._sensor.delayed:
+                self._sensor.record(self._s[:3])
         self._check()
 
     def _check(self) -> None:
@@ -230,7 +210,4 @@ class SingleTrackPlant(Plant):
 
     def measure(self) -> np.ndarray:
         """[V, beta, r] as the controller sees them: latency_s old, plus noise."""
-        y = self._history[0].copy() if self._latency_steps else self._s[:3].copy()
-        if self._noise_std.any():
-            y += self._rng.normal(0.0, 1.0, 3) * self._noise_std
-        return y
+        return self._sensor.read(self._s[:3])
