@@ -36,7 +36,7 @@ import casadi as ca
 import numpy as np
 
 from controller.compiled import compiled
-from controller.errors import ConfigError, StateError
+from controller.errors import StateError
 from controller.model import MIN_SPEED_MPS, NU, NX, disturbed_step_function
 from controller.validation import check_fields, require
 from controller.vehicle import VehicleParams
@@ -440,8 +440,3 @@ class RtiNmpc:
             raise StateError(f"|sideslip| {abs(x[1]):.3f} rad >= pi/2: outside the model")
         return x
 
-
-def check_settings_type(settings) -> NmpcSettings:
-    if not isinstance(settings, NmpcSettings):
-        raise ConfigError("settings must be NmpcSettings")
-    return settings

@@ -14,6 +14,7 @@ import time
 import numpy as np
 
 from controller.equilibrium import drift_equilibrium
+from controller.errors import StateError
 from controller.nmpc import RtiNmpc
 from drift_testbed.loop import LOOP_COLUMNS, CommandIntegrator, nmpc_summary
 from drift_testbed.plant_api import PlanarState
@@ -69,7 +70,7 @@ def run_one(scenario: Scenario, nmpc: RtiNmpc, name: str, x0, equilibrium,
                 plant.step()
             if progress is not None and k % 100 == 0:
                 progress(k / n_ctrl)
-    except (ValueError, RuntimeError) as exc:  # StateError from a spinning plant included
+    except StateError as exc:  # the plant spun (|beta| -> pi/2) or stopped: a failed run
         error = str(exc)
     if error is None:
         rec.append(_row(plant, cmds, ref, None, active=1.0))

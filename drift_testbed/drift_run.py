@@ -254,9 +254,10 @@ def drift_metrics(scenario: Scenario, rec: Recorder, wall_s: float, events) -> d
     }
 
 
-def write_drift_outputs(out: Path, scenario: Scenario, result: DriftResult) -> None:
+def write_drift_outputs(out: Path, scenario: Scenario, result: DriftResult,
+                        plots: bool = True) -> None:
+    """timeseries.csv, metrics.json, states.npz and (unless plots=False) the figures."""
     from drift_testbed.outputs import write_json
-    from drift_testbed.plots import drift_figures
 
     out.mkdir(parents=True, exist_ok=True)
     result.recorder.write_csv(out / "timeseries.csv")
@@ -268,7 +269,10 @@ def write_drift_outputs(out: Path, scenario: Scenario, result: DriftResult) -> N
     if result.qpos is not None:
         arrays["qpos"] = result.qpos
     np.savez_compressed(out / "states.npz", **arrays)
-    drift_figures(out, scenario, result.recorder)
+    if plots:
+        from drift_testbed.plots import drift_figures
+
+        drift_figures(out, scenario, result.recorder)
 
 
 def run_drift_scenario(scenario: Scenario, out: Path, progress=None,

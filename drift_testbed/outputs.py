@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import csv
 import json
 import math
 from pathlib import Path
@@ -34,14 +35,10 @@ def write_convergence_outputs(out: Path, scenario, runs, metrics: dict) -> list[
     written = [out / "metrics.json"]
     csv_path = out / "timeseries.csv"
     with open(csv_path, "w", newline="") as fh:
-        first = True
+        w = csv.writer(fh)
+        w.writerow(["run"] + (runs[0].recorder.columns if runs else []))
         for r in runs:
-            tmp = out / ".run.csv"
-            r.recorder.write_csv(tmp, extra={"run": [r.name] * r.recorder.rows})
-            lines = tmp.read_text().splitlines(keepends=True)
-            fh.writelines(lines if first else lines[1:])
-            first = False
-            tmp.unlink()
+            r.recorder.write_rows(w, lead=[r.name])
     written.append(csv_path)
     if runs:
         convergence_figure(runs, metrics["equilibrium"], out / "convergence.png",

@@ -33,15 +33,18 @@ class Recorder:
     def as_dict(self) -> dict[str, np.ndarray]:
         return {c: self.column(c) for c in self.columns}
 
-    def write_csv(self, path: Path, extra: dict[str, list] | None = None) -> None:
-        """Write all rows; NaN is written as an empty cell. `extra` adds leading columns."""
-        extra = extra or {}
+    def write_csv(self, path: Path) -> None:
+        """Write all rows; NaN is written as an empty cell."""
         with open(path, "w", newline="") as fh:
             w = csv.writer(fh)
-            w.writerow(list(extra) + self.columns)
-            for i in range(self.rows):
-                lead = [extra[k][i] for k in extra]
-                w.writerow(lead + [_fmt(v) for v in self._data[i]])
+            w.writerow(self.columns)
+            self.write_rows(w)
+
+    def write_rows(self, writer, lead: list | None = None) -> None:
+        """Append the rows to a csv writer, each preceded by the `lead` cells."""
+        lead = lead or []
+        for i in range(self.rows):
+            writer.writerow(lead + [_fmt(v) for v in self._data[i]])
 
 
 def _fmt(v: float) -> str:

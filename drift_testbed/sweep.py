@@ -302,27 +302,10 @@ def _recording_observer(path: Path):
 
 
 def write_run_outputs(out: Path, scenario, result, plots: bool) -> None:
-    """write_drift_outputs, or the same files without its figures (saves ~1 s a run)."""
+    """write_drift_outputs, figures optional (they cost ~1 s a run)."""
     from drift_testbed.drift_run import write_drift_outputs
 
-    if plots:
-        write_drift_outputs(out, scenario, result)
-        return
-    from drift_testbed.outputs import write_json
-
-    # The non-figure part of write_drift_outputs. Not done by swapping its figure
-    # function for a no-op: Dask workers may run several tasks in threads at once.
-    out.mkdir(parents=True, exist_ok=True)
-    rec = result.recorder
-    rec.write_csv(out / "timeseries.csv")
-    write_json(out / "metrics.json", result.metrics)
-    arrays = {"time_s": rec.column("time_s"), "x_m": rec.column("x_m"),
-              "y_m": rec.column("y_m"), "heading_rad": rec.column("heading_rad"),
-              "model_name": np.array(scenario.plant_model)}
-    if result.qpos is not None:
-        arrays["qpos"] = result.qpos
-    np.savez_compressed(out / "states.npz", **arrays)
-
+    write_drift_outputs(out, scenario, result, plots=plots)
 
 def recording_available() -> bool:
     # rerun_log imports without rerun-sdk (it loads rerun lazily): ask it
