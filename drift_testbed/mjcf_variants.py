@@ -25,7 +25,6 @@ FRONT = ("fl", "fr")
 REAR = ("rl", "rr")
 CORNERS = FRONT + REAR
 CHASSIS = "chassis"
-RIG_BODY = "tyre_rig"
 
 
 def available_models() -> list[str]:
@@ -179,44 +178,11 @@ def _set_friction(spec: mujoco.MjSpec, params: MujocoPlantParams) -> None:
                 pair.solreffriction = [-0.0, -params.tyre_slip_decay_per_s]
 
 
-def add_tyre_rig(spec: mujoco.MjSpec) -> None:
-    """Weld the chassis to a mocap body: a flat-track tyre rig for slip sweeps.
-
-    The weld holds the chassis at its design pose, so each tyre carries its static
-    load through its suspension while the rig drags the car at a set slip angle.
-    """
-    chassis = spec.body(CHASSIS)
-    rig = spec.worldbody.add_body(name=RIG_BODY, mocap=True, pos=chassis.pos, quat=chassis.quat)
-    rig.add_geom(
-        name="tyre_rig_marker",
-        type=mujoco.mjtGeom.mjGEOM_SPHERE,
-        size=[0.05, 0, 0],
-        contype=0,
-        conaffinity=0,
-        group=1,
-    )
-    eq = spec.add_equality(name="tyre_rig_weld", type=mujoco.mjtEq.mjEQ_WELD)
-    eq.objtype = mujoco.mjtObj.mjOBJ_BODY
-    eq.name1 = RIG_BODY
-    eq.name2 = CHASSIS
-    # zero anchor and relpose quat: the compiler takes the relative pose from qpos0;
-    # entry 10 is torquescale (add_equality's defaults are those of a connect)
-    data = np.zeros(len(eq.data))
-    data[10] = 1.0
-    eq.data = data
-    # stiff (4 ms time constant) so the chassis tracks the rig to well under a mm
-    eq.solref = [0.004, 1.0]
-
-
-def build_model(
-    model_name: str, params: MujocoPlantParams | None = None, *, tyre_rig: bool = False
-) -> mujoco.MjModel:
+def build_model(model_name: str, params: MujocoPlantParams | None = None) -> mujoco.MjModel:
     """Compile model_name with the compile-time overrides of params."""
     params = MujocoPlantParams() if params is None else params
     spec = load_spec(model_name)
     apply_variant(spec, params)
-    if tyre_rig:
-        add_tyre_rig(spec)
     try:
         return spec.compile()
     except ValueError as exc:
