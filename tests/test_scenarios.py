@@ -95,3 +95,12 @@ def test_list_shows_builtins():
     r = run_cli("list")
     assert r.returncode == 0
     assert "paper-drift" in r.stdout and "nominal-convergence" in r.stdout
+
+
+def test_no_assist_uses_the_paper_drift_inputs():
+    drift, bare = sc.load("paper-drift"), sc.load("no-assist")
+    assert not bare.supervisor.enabled and drift.supervisor.enabled
+    assert bare.initial_speed_mps == drift.initial_speed_mps
+    for t in (0.0, 2.5, 4.9, 5.0, 10.0, 14.9):
+        assert bare.driver.steer(t) == drift.driver.steer(t)
+        assert bare.driver.throttle(t) == drift.driver.throttle(t)
