@@ -104,3 +104,14 @@ def test_no_assist_uses_the_paper_drift_inputs():
     for t in (0.0, 2.5, 4.9, 5.0, 10.0, 14.9):
         assert bare.driver.steer(t) == drift.driver.steer(t)
         assert bare.driver.throttle(t) == drift.driver.throttle(t)
+
+
+def test_model_info_set_uses_the_typed_parser():
+    import json
+
+    r = run_cli("model-info", "--json", "--set", "mass_scale=1.1")
+    assert r.returncode == 0, r.stderr
+    assert json.loads(r.stdout)["mass_kg"] == pytest.approx(1.1 * 1937.0, rel=1e-6)
+    for bad in ("bogus=1", "mass_scale=abc", "plant.mass_scale=1.1"):
+        r = run_cli("model-info", "--set", bad)
+        assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, bad

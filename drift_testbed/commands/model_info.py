@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
-import dataclasses
 import json
 
 from controller.errors import ConfigError
+from drift_testbed.config import build, parse_override
 from drift_testbed.mujoco_params import MujocoPlantParams
 
 
@@ -26,19 +26,15 @@ def register(subparsers) -> None:
 
 
 def parse_overrides(items: list[str]) -> MujocoPlantParams:
-    fields = {f.name: f for f in dataclasses.fields(MujocoPlantParams)}
+    """`--set FIELD=VALUE` items as MujocoPlantParams, through the scenario parser
+    (drift_testbed.config), so types and unknown fields are checked the same way."""
     values = {}
     for item in items:
-        key, sep, text = item.partition("=")
-        if not sep or key not in fields:
-            raise ConfigError(
-                f"--set {item!r}: expected FIELD=VALUE with FIELD in {', '.join(sorted(fields))}"
-            )
-        try:
-            values[key] = int(text) if key == "seed" else float(text)
-        except ValueError:
-            raise ConfigError(f"--set {item!r}: {text!r} is not a number") from None
-    return MujocoPlantParams(**values)
+        keys, value = parse_override(item)
+        if len(keys) != 1:
+            raise ConfigError(f"--set {item!r}: expected FIELD=VALUE (no section)")
+        values[keys[0]] = value
+    return build(MujocoPlantParams, values, "--set")
 
 
 def run(args) -> int:
