@@ -100,20 +100,15 @@ class EquilibriumSolver:
         f_lim = vp.friction_coefficient * vp.static_rear_axle_load_n
         delta_lim = 0.7
 
-        def fun(z):
-            r, j = self._res(z, sp)
-            return np.array(r).ravel(), np.array(j)
-
         roots: list[np.ndarray] = []
         guesses = itertools.product(
             np.linspace(-2.0, 2.0, 9), np.linspace(-delta_lim, delta_lim, 7),
             np.linspace(-0.9 * f_lim, 0.9 * f_lim, 5),
         )
         for g in guesses:
-            sol = root(fun, np.array(g), jac=True, method="hybr")
-            if not sol.success or np.max(np.abs(sol.fun)) > _RESIDUAL_TOL:
+            z = self._newton(np.array(g), sp)
+            if z is None:
                 continue
-            z = sol.x
             if abs(z[1]) > delta_lim or abs(z[2]) > f_lim:
                 continue
             if all(np.max(np.abs((z - q) / [1.0, 1.0, 1e3])) > _DEDUPE_TOL for q in roots):
@@ -125,19 +120,23 @@ class EquilibriumSolver:
         """One Newton solve from a nearby equilibrium (fast, for references that move
         smoothly); falls back to the full search, returns None if there is none."""
         if guess is not None:
-            sp = np.array([speed_mps, sideslip_rad])
             z0 = np.array([guess.yaw_rate_radps, guess.road_wheel_angle_rad, guess.rear_force_n])
+            z = self._newton(z0, np.array([speed_mps, sideslip_rad]))
+            if z is not None:
+                return self._equilibrium(speed_mps, sideslip_rad, z)
+        return pick_drift(self.solve(speed_mps, sideslip_rad), sideslip_rad)
 
-            def fun(z):
-                r, j = self._res(z, sp)
-                return np.array(r).ravel(), np.array(j)
+    def _newton(self, z0: np.ndarray, sp: np.ndarray) -> np.ndarray | None:
+        """A root of the residual from z0 = [r, delta, F_xr], or None."""
 
-            sol = root(fun, z0, jac=True, method="hybr")
-            if sol.success and np.max(np.abs(sol.fun)) <= _RESIDUAL_TOL:
-                return self._equilibrium(speed_mps, sideslip_rad, sol.x)
-        eqs = self.solve(speed_mps, sideslip_rad)
-        drift = [e for e in eqs if e.road_wheel_angle_rad * sideslip_rad > 0] or eqs
-        return min(drift, key=lambda e: abs(e.throttle_pct)) if drift else None
+        def fun(z):
+            r, j = self._res(z, sp)
+            return np.array(r).ravel(), np.array(j)
+
+        sol = root(fun, z0, jac=True, method="hybr")
+        if sol.success and np.max(np.abs(sol.fun)) <= _RESIDUAL_TOL:
+            return sol.x
+        return None
 
     def _equilibrium(self, speed, sideslip, z) -> Equilibrium:
         vp = self.vehicle
@@ -158,12 +157,17 @@ def check_operating_point(speed_mps: float, sideslip_rad: float) -> None:
         raise ConfigError(f"|sideslip| must be < pi/2 rad, got {sideslip_rad}")
 
 
+def pick_drift(eqs: list[Equilibrium], sideslip_rad: float) -> Equilibrium | None:
+    """The drift equilibrium among eqs: counter-steer (sign(delta) = sign(beta)) preferred,
+    then the smallest throttle; None if eqs is empty."""
+    candidates = [e for e in eqs if e.road_wheel_angle_rad * sideslip_rad > 0] or eqs
+    return min(candidates, key=lambda e: abs(e.throttle_pct)) if candidates else None
+
+
 def drift_equilibrium(speed_mps: float, sideslip_rad: float,
                       vehicle: VehicleParams | None = None) -> Equilibrium:
     """The drift equilibrium (the one with counter-steer: sign(delta) = sign(beta))."""
-    eqs = EquilibriumSolver(vehicle).solve(speed_mps, sideslip_rad)
-    drift = [e for e in eqs if e.road_wheel_angle_rad * sideslip_rad > 0]
-    candidates = drift or eqs
-    if not candidates:
+    eq = pick_drift(EquilibriumSolver(vehicle).solve(speed_mps, sideslip_rad), sideslip_rad)
+    if eq is None:
         raise ConfigError(f"no equilibrium at V = {speed_mps} m/s, beta = {sideslip_rad} rad")
-    return min(candidates, key=lambda e: abs(e.throttle_pct))
+    return eq
