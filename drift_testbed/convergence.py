@@ -16,6 +16,7 @@ import numpy as np
 from controller.equilibrium import drift_equilibrium
 from controller.errors import StateError
 from controller.nmpc import RtiNmpc
+from drift_testbed.interrupt import SigintFlag
 from drift_testbed.loop import LOOP_COLUMNS, CommandIntegrator, nmpc_summary
 from drift_testbed.plant_api import PlanarState
 from drift_testbed.plants import make_plant
@@ -45,7 +46,7 @@ def time_to_converge(t, inside) -> float | None:
 
 
 def run_one(scenario: Scenario, nmpc: RtiNmpc, name: str, x0, equilibrium,
-            progress=None) -> ConvergenceRun:
+            progress=None, stop: SigintFlag | None = None) -> ConvergenceRun:
     conv = scenario.convergence
     vp = scenario.vehicle
     x0 = np.asarray(x0, dtype=float)
@@ -61,6 +62,8 @@ def run_one(scenario: Scenario, nmpc: RtiNmpc, name: str, x0, equilibrium,
     error = None
     try:
         for k in range(n_ctrl):
+            if stop is not None and stop.requested:
+                raise KeyboardInterrupt
             meas = plant.measure()
             u, info = nmpc.step(np.concatenate([meas, cmds.value]))
             rec.append(_row(plant, cmds, ref, info, active=1.0))
@@ -108,12 +111,13 @@ def run_convergence(scenario: Scenario, runs: list, progress=None) -> dict:
     eq = drift_equilibrium(conv.speed_ref_mps, conv.sideslip_ref_rad, scenario.vehicle)
     nmpc = RtiNmpc(scenario.nmpc, scenario.vehicle)
     t0 = time.perf_counter()
-    for i, (name, x0) in enumerate(zip(conv.initial_state_names, conv.initial_states,
-                                       strict=True)):
-        def sub(frac, i=i, name=name):
-            if progress:
-                progress((i + frac) / len(conv.initial_states), name)
-        runs.append(run_one(scenario, nmpc, name, x0, eq, sub))
+    with SigintFlag() as stop:
+        for i, (name, x0) in enumerate(zip(conv.initial_state_names, conv.initial_states,
+                                           strict=True)):
+            def sub(frac, i=i, name=name):
+                if progress:
+                    progress((i + frac) / len(conv.initial_states), name)
+            runs.append(run_one(scenario, nmpc, name, x0, eq, sub, stop))
     return convergence_metrics(scenario, runs, eq, time.perf_counter() - t0)
 
 
