@@ -100,34 +100,18 @@ def run_drift(scenario: Scenario, observer: RunObserver | None = None,
                              f"{dec.activation_yaw_rate_radps:.3f} rad/s")
                 if dec.just_deactivated:
                     event(t, "deactivation condition held: handing authority back to the driver")
+                xy = plant.position_m()
                 row = {"time_s": t, "speed_mps": v, "sideslip_rad": beta, "yaw_rate_radps": r,
                        "driver_steer_rad": d_steer, "driver_throttle_pct": d_thr,
                        "mode": MODE_CODE[dec.mode], "active": float(dec.mode is not Mode.DRIVER),
                        "yaw_rate_activation_radps": dec.activation_yaw_rate_radps,
-                       "x_m": plant.position_m()[0], "y_m": plant.position_m()[1],
+                       "x_m": xy[0], "y_m": xy[1],
                        "heading_rad": plant.heading_rad(),
                        "road_wheel_angle_rad": plant.road_wheel_angle_rad()}
-                u = np.zeros(2)
-                plan = None
+                u, plan = np.zeros(2), None
                 if dec.mode is not Mode.DRIVER:
-                    row.update(speed_ref_mps=dec.speed_ref_mps,
-                               sideslip_ref_rad=dec.sideslip_ref_rad)
-                    eq = eq_cache.get(dec.speed_ref_mps, dec.sideslip_ref_rad)
-                    row["yaw_rate_eq_radps"] = eq.yaw_rate_radps if eq else math.nan
-                    try:
-                        nmpc.set_reference(dec.speed_ref_mps, dec.sideslip_ref_rad)
-                        u, info = nmpc.step(np.array([v, beta, r, *cmds.value]))
-                    except StateError as exc:
-                        supervisor.abort()
-                        event(t, f"controller aborted, driver has authority: {exc}", "warn")
-                    else:
-                        plan = nmpc.predicted_states
-                        row.update(solve_time_ms=info.total_ms, preparation_ms=info.preparation_ms,
-                                   feedback_ms=info.feedback_ms, qp_iterations=info.qp_iterations,
-                                   qp_failed=float(not info.success), cost=info.cost)
-                        if not info.success:
-                            event(t, f"QP failed (status {info.qp_status}): shifted previous plan "
-                                     "applied", "warn")
+                    u, plan = _controller_sample(t, nmpc, supervisor, dec, [v, beta, r], cmds,
+                                                 eq_cache, row, event)
                 weight = dec.driver_weight if supervisor.mode is not Mode.DRIVER else 1.0
                 steer_w = blend(d_steer, cmds.steer_wheel_rad, weight)
                 row.update(applied_steer_rad=steer_w,
@@ -136,10 +120,11 @@ def run_drift(scenario: Scenario, observer: RunObserver | None = None,
                 if qpos is not None:
                     qpos[k] = plant.data.qpos
                 obs.on_step(row, plant, plan, dec.mode.value)
-                if supervisor.mode is not Mode.DRIVER:
+                if supervisor.mode is Mode.DRIVER:
+                    held = cmds.value.copy()
+                else:  # hold the mid-sample value, end the sample at the integrated one
                     cmds.integrate(u, ts / 2)
-                held = cmds.value.copy()
-                if supervisor.mode is not Mode.DRIVER:
+                    held = cmds.value.copy()
                     cmds.integrate(u, ts / 2)
                 steer_w = blend(mid_steer[k], held[0], weight)
                 plant.apply(vp.steering_ratio * steer_w, blend(mid_thr[k], held[1], weight))
@@ -158,6 +143,29 @@ def run_drift(scenario: Scenario, observer: RunObserver | None = None,
     metrics["interrupted"] = interrupted
     return DriftResult(rec, metrics, events, qpos[: rec.rows] if qpos is not None else None,
                        interrupted)
+
+
+def _controller_sample(t: float, nmpc: RtiNmpc, supervisor: Supervisor, dec, measured, cmds,
+                       eq_cache, row: dict, event):
+    """One NMPC sample while the controller has authority: fills the row's reference and
+    solver columns, reports QP failures; a state outside the model aborts to the driver.
+    Returns (rates u, predicted plan or None)."""
+    row.update(speed_ref_mps=dec.speed_ref_mps, sideslip_ref_rad=dec.sideslip_ref_rad)
+    eq = eq_cache.get(dec.speed_ref_mps, dec.sideslip_ref_rad)
+    row["yaw_rate_eq_radps"] = eq.yaw_rate_radps if eq else math.nan
+    try:
+        nmpc.set_reference(dec.speed_ref_mps, dec.sideslip_ref_rad)
+        u, info = nmpc.step(np.array([*measured, *cmds.value]))
+    except StateError as exc:
+        supervisor.abort()
+        event(t, f"controller aborted, driver has authority: {exc}", "warn")
+        return np.zeros(2), None
+    row.update(solve_time_ms=info.total_ms, preparation_ms=info.preparation_ms,
+               feedback_ms=info.feedback_ms, qp_iterations=info.qp_iterations,
+               qp_failed=float(not info.success), cost=info.cost)
+    if not info.success:
+        event(t, f"QP failed (status {info.qp_status}): shifted previous plan applied", "warn")
+    return u, nmpc.predicted_states
 
 
 class _EquilibriumCache:
