@@ -127,6 +127,9 @@ def test_a_full_recording_ends_the_drive_and_still_replays(tmp_path, monkeypatch
     res = drive(data, str(SHORT), spec, tmp_path / "d", headless=True, duration_s=2.0,
                 pacing=PacingSettings(realtime_factor=0.0), plots=False)
     assert res.ended_by.startswith("recording full")
+    # not Ctrl-C: metrics.json alone tells the two apart
+    assert res.metrics["termination"] == "ended_by_driver"
+    assert any(e["kind"] == "ended_by_driver" for e in res.metrics["events"])
     assert res.metrics["drive"]["realtime"]["samples"] == 40
     sc = load(str(tmp_path / "d" / "drive.toml"))
     assert sc.duration_s == pytest.approx(0.4) and len(sc.driver.steer_time_s) == 40

@@ -137,10 +137,10 @@ def report(res) -> int:
               f"ms, p99 {rt['work_ms']['p99']:.2f} ms")
     print(f"wrote {res.out}/{res.recorded_path.name} (replay: drift-testbed run "
           f"{res.recorded_path}), timeseries.csv, metrics.json, states.npz")
-    if res.termination is Termination.INTERRUPTED and res.ended_by is None:
-        return 130  # Ctrl-C: the files of what ran are written
     if res.termination is Termination.INTERRUPTED:
-        return 0
+        return 130  # Ctrl-C: the files of what ran are written
+    if res.termination is Termination.ENDED_BY_DRIVER:
+        return 0  # the person ended it (window, end key) or the recording filled up
     code, reason = run_health(m)
     if reason:
         print(f"drift-testbed drive: run failed: {reason}", file=sys.stderr)

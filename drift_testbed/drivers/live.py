@@ -31,6 +31,7 @@ from drift_testbed.config import read_text_file
 from drift_testbed.controllers.api import DriverInput
 from drift_testbed.drivers.scripted import Driver
 from drift_testbed.scenario import MAX_TABLE_POINTS, STEER_WHEEL_LOCK_RAD
+from drift_testbed.sim.loop import EndRun
 from drift_testbed.stats import timing_summary
 
 # Recorded values are rounded before use, so the recording holds exactly what the
@@ -198,10 +199,10 @@ def _load_average() -> float | None:
 
 # --- the driver -----------------------------------------------------------------------------
 
-class DriveEnded(KeyboardInterrupt):
+class DriveEnded(EndRun):
     """Raised from LiveDriver.sample when the drive must end (window closed, recording
-    full, the person pressed the end key): the loop ends the run the way Ctrl-C does,
-    before the sample, so what was recorded is exactly what ran."""
+    full, the person pressed the end key): the loop ends the run before the sample, so
+    what was recorded is exactly what ran (termination "ended_by_driver")."""
 
 
 class InputSource(abc.ABC):

@@ -30,7 +30,7 @@ from drift_testbed.sim.recorder import Recorder
 # experiment, not a failure of the run, so it exits 0 like a completed run.
 EXIT_CODES = {Termination.COMPLETED: 0, Termination.SPUN_OUT: 0,
               Termination.PLANT_STOPPED: 3, Termination.CONTROLLER_ABORTED: 4,
-              Termination.INTERRUPTED: 130}
+              Termination.INTERRUPTED: 130, Termination.ENDED_BY_DRIVER: 0}
 EXIT_NO_SUCCESSFUL_QP = 4
 
 

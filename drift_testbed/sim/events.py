@@ -19,6 +19,8 @@ class Termination(enum.StrEnum):
     # the controller could not act (a state outside its model)
     CONTROLLER_ABORTED = "controller_aborted"
     INTERRUPTED = "interrupted"  # Ctrl-C
+    # the driver ended the run (drive: window closed, end key, recording full)
+    ENDED_BY_DRIVER = "ended_by_driver"
 
 
 class EventKind(enum.StrEnum):
@@ -29,6 +31,7 @@ class EventKind(enum.StrEnum):
     PLANT_STOPPED = "plant_stopped"
     SPUN_OUT = "spun_out"
     INTERRUPTED = "interrupted"
+    ENDED_BY_DRIVER = "ended_by_driver"
 
 
 class Level(enum.StrEnum):

@@ -46,6 +46,13 @@ SPIN_MIN_SPEED_MPS = 3.0
 MAX_SAMPLES = 10_000_000
 
 
+class EndRun(Exception):  # noqa: N818 - a request, not an error
+    """Raised by a driver's sample() to end the run before that sample (the drive's
+    window closed, its end key, a full recording): the run ends as
+    Termination.ENDED_BY_DRIVER with the reason as its event text, so that a reader
+    of metrics.json can tell it from Ctrl-C."""
+
+
 @dataclasses.dataclass
 class LoopResult:
     recorder: Recorder
@@ -135,6 +142,9 @@ def run_closed_loop(plant: Plant, controller: Controller, duration_s: float, *,
                 plant.step(n_sub)
                 if progress is not None and k % 200 == 0:
                     progress(k / n_ctrl, f"t = {t:5.1f} s  mode = {out.mode}")
+        except EndRun as exc:
+            termination = Termination.ENDED_BY_DRIVER
+            event(Event(t, EventKind.ENDED_BY_DRIVER, Level.INFO, f"ended by the driver: {exc}"))
         except KeyboardInterrupt:
             termination = Termination.INTERRUPTED
             event(Event(t, EventKind.INTERRUPTED, Level.WARN, "interrupted by the user"))

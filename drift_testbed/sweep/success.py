@@ -27,7 +27,8 @@ SUCCESS_HOLD_SIDESLIP_RMS_RAD = 0.1
 def run_success(metrics: dict) -> tuple[bool, str]:
     """(success, reason of the first failed criterion or ''); read from the typed fields."""
     termination = metrics.get("termination")
-    if termination in ("interrupted", "controller_aborted", "plant_stopped"):
+    if termination in ("interrupted", "ended_by_driver", "controller_aborted",
+                       "plant_stopped"):
         return False, termination.replace("_", " ")
     if metrics.get("activated_at_s") is None:
         return False, "not activated"
