@@ -48,6 +48,20 @@ def test_outside_plant_is_registered_and_listed(plugin_env):
     assert "toy-bicycle" in out.stdout and "example plug-in" in out.stdout
 
 
+def test_outside_plant_keeps_the_plant_contract(plugin_env, tmp_path):
+    """The contract checks, run the way a plug-in author runs them on their plant."""
+    code = ("from drift_testbed.plants.contract import CHECKS\n"
+            "from drift_testbed.plants.registry import get_plant_spec\n"
+            "spec = get_plant_spec('toy-bicycle')\n"
+            "for check in CHECKS:\n"
+            "    check(spec)\n"
+            "print('contract kept by', spec.name)\n")
+    out = subprocess.run([sys.executable, "-c", code], env=plugin_env, cwd=tmp_path,
+                         capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert "contract kept by toy-bicycle" in out.stdout
+
+
 def test_paper_drift_runs_on_the_outside_plant(plugin_env, tmp_path):
     out = cli(plugin_env, "run", "paper-drift", "--plant", "toy-bicycle", *SHORT,
               "--out", str(tmp_path), "--quiet")

@@ -169,7 +169,13 @@ class SingleTrackPlant(Plant):
         self._sensor.reset(self._s[:3])
 
     def apply(self, road_wheel_angle_rad: float, throttle_pct: float) -> None:
-        self._cmd = np.array([road_wheel_angle_rad, throttle_pct], dtype=float)
+        cmd = np.array([road_wheel_angle_rad, throttle_pct], dtype=float)
+        if not np.all(np.isfinite(cmd)):
+            # the other plants refuse it here too: a NaN would only surface as a
+            # non-finite state after the next step, far from its cause
+            raise StateError(f"SingleTrackPlant.apply: non-finite command delta="
+                             f"{road_wheel_angle_rad}, throttle={throttle_pct}")
+        self._cmd = cmd
 
     def step(self, n: int = 1) -> None:
         if self._friction_step.due(self.time_s):

@@ -62,7 +62,10 @@ class ToyBicycle(Plant):
         self._steps = 0
 
     def apply(self, road_wheel_angle_rad: float, throttle_pct: float) -> None:
-        self._cmd = (float(road_wheel_angle_rad), float(throttle_pct))
+        cmd = (float(road_wheel_angle_rad), float(throttle_pct))
+        if not all(map(math.isfinite, cmd)):
+            raise StateError(f"toy bicycle: non-finite command {cmd}")
+        self._cmd = cmd
 
     def step(self, n: int = 1) -> None:
         dt = self.timestep_s
