@@ -83,3 +83,18 @@ def test_no_tyre_chatter_in_the_drift(results, name):
     m = results(name)
     assert min(m["contact_coverage"].values()) >= 0.995
     assert m["hold_yaw_rate_roughness_radps"] <= 0.01
+
+
+def test_the_observer_estimate_is_logged_and_zero_for_the_papers_controller(recorders):
+    """timeseries.csv shows what the prediction model was corrected by: on paper-drift
+    the yaw-rate disturbance moves during the hold (0.5-0.8 rad/s^2 measured); with
+    `--controller paper` (no observer) every disturbance column stays 0."""
+    rec = recorders("paper-drift")
+    dr = rec.column("disturbance_yaw_rate_radps2")
+    active = rec.column("active") > 0
+    assert np.all(dr[~active & (rec.column("time_s") < 5.0)] == 0.0)  # before activation
+    assert np.max(np.abs(dr[active])) > 0.1
+    paper = run_drift(load("paper-drift", ["duration_s=8.0"], controller="paper")).recorder
+    for c in ("disturbance_speed_mps2", "disturbance_sideslip_radps",
+              "disturbance_yaw_rate_radps2"):
+        assert np.all(paper.column(c) == 0.0), c

@@ -31,6 +31,12 @@ MODE_CODE = {Mode.DRIVER: 0.0, Mode.ACTIVE: 1.0, Mode.HANDOVER: 2.0}
 SOLVER_COLUMNS = ("preparation_ms", "feedback_ms", "qp_iterations", "qp_failed", "cost")
 
 
+# the offset-free observer's estimate (zeros when it is off), so a run shows what the
+# prediction model was corrected by at each sample
+DISTURBANCE_COLUMNS = ("disturbance_speed_mps2", "disturbance_sideslip_radps",
+                       "disturbance_yaw_rate_radps2")
+
+
 def solver_log(info) -> dict:
     """The SOLVER_COLUMNS of one RTI step's SolveInfo."""
     return {"preparation_ms": info.preparation_ms, "feedback_ms": info.feedback_ms,
@@ -45,7 +51,8 @@ def qp_failure_event(time_s: float, info) -> Event:
 
 class AssistedDriftController(Controller):
     log_columns = SOLVER_COLUMNS + ("mode", "yaw_rate_eq_radps", "yaw_rate_activation_radps",
-                                    "friction_front", "friction_rear")
+                                    "friction_front", "friction_rear",
+                                    *DISTURBANCE_COLUMNS)
 
     def __init__(self, vehicle, nmpc_settings, supervisor_settings, estimator_settings=None):
         self.vehicle = vehicle
@@ -102,6 +109,7 @@ class AssistedDriftController(Controller):
         out.throttle_cmd_pct = blend(driver.held_throttle_pct, held[1], weight)
         mu = self.nmpc.friction
         out.log.update(friction_front=mu[0], friction_rear=mu[1])
+        out.log.update(zip(DISTURBANCE_COLUMNS, self.nmpc.disturbance.tolist(), strict=True))
         if self.friction is not None:
             self.friction.hold(measurement, held_steer, out.throttle_cmd_pct)
         return out
