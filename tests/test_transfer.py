@@ -8,13 +8,17 @@ import pytest
 from drift_testbed.experiments.drift import run_drift
 from drift_testbed.scenario import load
 
-# Measured (drift-testbed matrix, README "Across plants"): CommonRoad's single-track drift
-# model (its combined-slip Pacejka tyre gives the rear 0.74 mu Fz laterally at the drift's
-# slip, where Fiala's friction circle gives 0.875) breaks loose 1.3 s after activation, the yaw rate
-# grows 0.63 -> 1.21 rad/s within 0.5 s and the catch comes late: spun out, 0 QP failures.
-COMMONROAD = ("CommonRoad single-track drift model: the rear's combined-slip force falls below the "
-              "model's friction circle at drift slip; the drift collapses 1.3 s after "
-              "activation and the car spins (0 QP failures)")
+# Measured (drift-testbed matrix, README "Across plants", traced 2026-12-21): under the
+# full-throttle step CommonRoad's rear keeps 0.6 F_z of side force for ~1 s (|F| = 1.09
+# F_z with the load transfer), where the model's friction circle leaves 0.14 mu F_z; the
+# car accelerates instead of rotating, the observer's yaw correction reaches -3.5 rad/s^2,
+# then the rear wheels spin up (slip ratio 0.18 -> 0.58 in 0.8 s), the rear lets go and
+# the stale correction delays the catch: beta -0.1 -> -0.8 rad in 0.9 s, spun out, 0 QP
+# failures.
+COMMONROAD = ("CommonRoad single-track drift model: its rear grips ~1 s longer than the "
+              "model predicts under full throttle, then lets go as the wheels spin up; "
+              "the observer's stale yaw correction (-3.5 rad/s^2) delays the catch and "
+              "the car spins (0 QP failures)")
 
 
 @pytest.mark.slow
