@@ -40,10 +40,6 @@ from controller.rti_sample import STATE_SCALE, RtiFunctions, interpolation_matri
 from controller.validation import check_fields, require, require_range, short_repr
 from controller.vehicle import VehicleParams
 
-# Bounds of the estimated additive disturbance on [dV/dt, dbeta/dt, dr/dt]: about
-# 0.5 g, 2 rad/s and 5 rad/s^2, beyond anything model mismatch explains; they
-# keep one bad measurement from throwing the prediction off.
-DISTURBANCE_LIMIT = np.array([5.0, 2.0, 5.0])
 WEIGHT_NORMALISATIONS = ("squared", "literal")
 DISTURBANCE_CHANNELS = ("speed", "sideslip", "yaw_rate")  # order of d: [dV/dt, dbeta/dt, dr/dt]
 QP_MODES = ("robust", "balance", "speed", "speed_abs")  # HPIPM's solver modes
@@ -78,6 +74,9 @@ class NmpcSettings:
     | disturbance_observer | - | offset-free extension (not in the paper), see README |
     | disturbance_filter_time_s | s | time constant of the disturbance estimate |
     | disturbance_channels | - | observer channels: subset of "speed,sideslip,yaw_rate" (others 0) |
+    | max_disturbance_speed_mps2 | m/s^2 | bound of the estimate on dV/dt |
+    | max_disturbance_sideslip_radps | rad/s | bound of the estimate on dbeta/dt |
+    | max_disturbance_yaw_rate_radps2 | rad/s^2 | bound of the estimate on dr/dt |
     """
 
     sample_time_s: float = 0.01
@@ -151,6 +150,14 @@ class NmpcSettings:
     # paper-drift tuning (V_ref 19.7 m/s, steer 1.75/2.0/1.25 rad, filter 2 s): all three
     # 0.073 rad hold RMS; "sideslip,yaw_rate" 0.075 but 1.61 m/s speed RMS; "sideslip" 0.150.
     disturbance_channels: str = "speed,sideslip,yaw_rate"
+    # Bounds of the estimate: about 0.5 g, 2 rad/s and 5 rad/s^2, beyond what model
+    # mismatch explains in a steady drift (MuJoCo hold: |d_r| <= 0.8 rad/s^2); they keep
+    # one bad measurement from throwing the prediction off. A tighter yaw bound keeps the
+    # observer from learning a transient: on CommonRoad the yaw correction winds to -3.5
+    # rad/s^2 in the second after the throttle step (README "Across plants").
+    max_disturbance_speed_mps2: float = 5.0
+    max_disturbance_sideslip_radps: float = 2.0
+    max_disturbance_yaw_rate_radps2: float = 5.0
 
     def __post_init__(self) -> None:
         check_fields(self)
@@ -186,6 +193,11 @@ class NmpcSettings:
     @property
     def horizon_s(self) -> float:
         return self.horizon_steps * self.sample_time_s
+
+    def disturbance_limit(self) -> np.ndarray:
+        """Bounds of the disturbance estimate on [dV/dt, dbeta/dt, dr/dt]."""
+        return np.array([self.max_disturbance_speed_mps2, self.max_disturbance_sideslip_radps,
+                         self.max_disturbance_yaw_rate_radps2])
 
     def disturbance_mask(self) -> np.ndarray:
         """1.0 for the disturbance channels the observer estimates, 0.0 for the others."""
@@ -224,6 +236,10 @@ def _check_bounds(s: NmpcSettings) -> None:
     require_range(s, "max_sideslip_rate_radps", 0.0, 100.0, low_open=True, unit="rad/s")
     require_range(s, "disturbance_filter_time_s", 0.0, 1000.0, low_open=True, unit="s")
     require(len(s.disturbance_channels) <= 100, s, "disturbance_channels", "too long")
+    for name, unit in (("max_disturbance_speed_mps2", "m/s^2"),
+                       ("max_disturbance_sideslip_radps", "rad/s"),
+                       ("max_disturbance_yaw_rate_radps2", "rad/s^2")):
+        require_range(s, name, 0.0, 1000.0, low_open=True, unit=unit)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -263,7 +279,7 @@ class RtiNmpc:
         self.ocp = build_ocp(s, self.vehicle)
         self.n = n = self.ocp.n
         self.functions = RtiFunctions(self.ocp, qp_options(s), s.disturbance_mask(),
-                                      s.disturbance_filter_time_s, DISTURBANCE_LIMIT)
+                                      s.disturbance_filter_time_s, s.disturbance_limit())
         self.failures = 0
         self.solves = 0
         self._observer = s.disturbance_observer

@@ -105,3 +105,19 @@ def test_split_phases_give_the_same_sample_as_step():
         split.shift()
         assert info.success
         np.testing.assert_allclose(u_split, u, atol=1e-6)
+
+
+@pytest.mark.parametrize("jit", [True, False])
+def test_the_disturbance_estimate_stays_within_its_bounds(jit):
+    """A car that keeps a yaw rate far from the model's (the measured state never moves,
+    the model predicts r to fall by several rad/s^2) winds the estimate up to the
+    configured bound and no further, on both paths."""
+    s = NmpcSettings(disturbance_observer=True, disturbance_filter_time_s=0.05,
+                     max_disturbance_yaw_rate_radps2=0.7, jit=jit)
+    nmpc = RtiNmpc(s)
+    x = np.array([17.0, -0.3, 1.2, -4.0, 40.0])
+    nmpc.reset(x, (17.0, -0.3))
+    for _ in range(30):
+        nmpc.step(x)
+    assert abs(nmpc.disturbance[2]) == pytest.approx(0.7)
+    assert abs(nmpc.disturbance[0]) <= 5.0 and abs(nmpc.disturbance[1]) <= 2.0

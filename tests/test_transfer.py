@@ -12,13 +12,13 @@ from drift_testbed.scenario import load
 # full-throttle step CommonRoad's rear keeps 0.6 F_z of side force for ~1 s (|F| = 1.09
 # F_z with the load transfer), where the model's friction circle leaves 0.14 mu F_z; the
 # car accelerates instead of rotating, the observer's yaw correction reaches -3.5 rad/s^2,
-# then the rear wheels spin up (slip ratio 0.18 -> 0.58 in 0.8 s), the rear lets go and
-# the stale correction delays the catch: beta -0.1 -> -0.8 rad in 0.9 s, spun out, 0 QP
-# failures.
+# then the rear wheels spin up (slip ratio 0.18 -> 0.58 in 0.8 s) and the rear lets go;
+# the model, in which a small lift gives the rear its side force back at once, plans a
+# slow lift and counter-steer: beta -0.1 -> -0.8 rad in 0.9 s, spun out, 0 QP failures.
 COMMONROAD = ("CommonRoad single-track drift model: its rear grips ~1 s longer than the "
-              "model predicts under full throttle, then lets go as the wheels spin up; "
-              "the observer's stale yaw correction (-3.5 rad/s^2) delays the catch and "
-              "the car spins (0 QP failures)")
+              "model predicts under full throttle (yaw correction -3.5 rad/s^2), then "
+              "lets go as the wheels spin up; the model expects a lift to restore grip at "
+              "once, the catch comes late and the car spins (0 QP failures)")
 
 
 @pytest.mark.slow
