@@ -123,6 +123,29 @@ def test_non_finite_state_or_command_raises_state_error(plant):
     plant.step(10)
 
 
+def test_same_seed_same_trajectory_and_noise_is_seeded():
+    # the whole internal state, with latency and delay on (the plant contract sees only
+    # [V, beta, r])
+    def run(seed: int):
+        params = DoubleTrackPlantParams(noise_speed_mps=0.1, noise_yaw_rate_radps=0.01,
+                                        latency_s=0.02, steering_delay_s=0.02)
+        p = DoubleTrackPlant(params, seed=seed)
+        p.reset(PlanarState(speed_mps=15.0))
+        out = []
+        for k in range(200):
+            p.apply(0.05 * math.sin(0.1 * k), 40.0)
+            p.step(10)
+            out.append(p.measure())
+        return np.array(out), p.state_vector()
+
+    a, xa = run(1)
+    b, xb = run(1)
+    c, xc = run(2)
+    assert np.array_equal(a, b) and np.array_equal(xa, xb)
+    assert np.array_equal(xa, xc)  # noise only touches the measurement
+    assert not np.array_equal(a, c)
+
+
 def test_steering_delay_rate_limit_and_bandwidth():
     p = DoubleTrackPlant(DoubleTrackPlantParams(steering_delay_s=0.02))
     p.reset(PlanarState(speed_mps=10.0))

@@ -15,7 +15,6 @@ perturbation fields of CommonPlantParams that a plant declares.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import numpy as np
@@ -29,8 +28,12 @@ _SLALOM_SAMPLES = 100
 
 
 def _build(spec: PlantSpec, seed: int = 0, **fields) -> Plant:
-    known = {f.name for f in dataclasses.fields(spec.params_class)}
-    params = spec.params_class(**{k: v for k, v in fields.items() if k in known})
+    """The plant with these [plant] fields (only ever the perturbations it declares)."""
+    try:
+        params = spec.params_class(**fields)
+    except TypeError as exc:
+        raise AssertionError(f"{spec.name}: declares {sorted(fields)} but its settings "
+                             f"do not take them ({exc})") from exc
     return spec.build(params, seed=seed)
 
 
