@@ -54,9 +54,10 @@ def tyre_forces(speed, sideslip, yaw_rate, road_wheel_angle, rear_force_demand, 
     mu_fzf = mu_f * vp.static_front_axle_load_n
     mu_fzr = mu_r * vp.static_rear_axle_load_n
     fxr = saturate_longitudinal_force(rear_force_demand, mu_fzr)
-    fyf = fiala_lateral_force(ca.tan(alpha_f), vp.front_cornering_stiffness_npr, mu_fzf)
+    sliding = (vp.sliding_friction_ratio, vp.sliding_slip_width)
+    fyf = fiala_lateral_force(ca.tan(alpha_f), vp.front_cornering_stiffness_npr, mu_fzf, *sliding)
     fyr_max = friction_circle_lateral_capacity(fxr, mu_fzr)
-    fyr = fiala_lateral_force(tan_alpha_r, vp.rear_cornering_stiffness_npr, fyr_max)
+    fyr = fiala_lateral_force(tan_alpha_r, vp.rear_cornering_stiffness_npr, fyr_max, *sliding)
     return fyf, fyr, fxr, alpha_f, ca.atan(tan_alpha_r)
 
 

@@ -111,7 +111,11 @@ class NmpcSettings:
     # 50, not 150: with the actuator's rate bound the counter-steer may be quick; 150 slows
     # the catch on the wheel-spin plants (paper-drift tuning, issue 13).
     weight_steer_rate: float = 50.0
-    weight_throttle_rate: float = 1e3
+    # 300, not the paper's 1e3 (issue 13): a quicker lift when the rear lets go. With the
+    # sliding tyre (VehicleParams.sliding_friction_ratio) 1e3 leaves the CommonRoad car in
+    # a 0.12 rad throttle oscillation, 300 holds 0.07 rad; MuJoCo hold 0.022 -> 0.012 rad.
+    # 100-150 slow the MuJoCo car's deep drift (0.057-0.072 rad).
+    weight_throttle_rate: float = 300.0
     weight_normalisation: str = "squared"
     # Not in the paper: a soft limit on the front slip angle (controller.ocp.front_slip_excess).
     # 0 weight = the paper's cost. 1000: without it a front that grips better than the model
@@ -150,14 +154,16 @@ class NmpcSettings:
     # paper-drift tuning (V_ref 19.7 m/s, steer 1.75/2.0/1.25 rad, filter 2 s): all three
     # 0.073 rad hold RMS; "sideslip,yaw_rate" 0.075 but 1.61 m/s speed RMS; "sideslip" 0.150.
     disturbance_channels: str = "speed,sideslip,yaw_rate"
-    # Bounds of the estimate: about 0.5 g, 2 rad/s and 5 rad/s^2, beyond what model
-    # mismatch explains in a steady drift (MuJoCo hold: |d_r| <= 0.8 rad/s^2); they keep
-    # one bad measurement from throwing the prediction off. A tighter yaw bound keeps the
-    # observer from learning a transient: on CommonRoad the yaw correction winds to -3.5
-    # rad/s^2 in the second after the throttle step (README "Across plants").
+    # Bounds of the estimate: about 0.5 g, 2 rad/s and 2 rad/s^2. A steady drift's model
+    # mismatch needs less (MuJoCo hold: |d_r| <= 0.8 rad/s^2); the bounds keep one bad
+    # measurement or a transient from throwing the prediction off. Yaw 2, not 5: on
+    # CommonRoad the yaw correction winds to -3.5 rad/s^2 in the second after the
+    # throttle step, where the rear grips longer than the model expects, and that learned
+    # transient then delays the catch (with 5: hold 0.09 rad; 2: 0.07; 1: 0.055 but the
+    # deep drift 0.075; README "Across plants").
     max_disturbance_speed_mps2: float = 5.0
     max_disturbance_sideslip_radps: float = 2.0
-    max_disturbance_yaw_rate_radps2: float = 5.0
+    max_disturbance_yaw_rate_radps2: float = 2.0
 
     def __post_init__(self) -> None:
         check_fields(self)

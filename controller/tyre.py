@@ -14,19 +14,30 @@ def saturation_slip_tangent(cornering_stiffness_npr, max_force_n):
     return 3.0 * max_force_n / cornering_stiffness_npr
 
 
-def fiala_lateral_force(tan_alpha, cornering_stiffness_npr, max_force_n):
-    """Lateral axle force F_y(alpha) of eq. (2).
+def fiala_lateral_force(tan_alpha, cornering_stiffness_npr, max_force_n,
+                        sliding_ratio=1.0, sliding_width=1.0):
+    """Lateral axle force F_y(alpha) of eq. (2), optionally falling beyond the peak.
 
     The two branches are joined by clipping tan(alpha) to +/- tan(alpha_s)
     instead of branching: the polynomial has zero slope at tan(alpha_s), so the
     clipped form is the exact Fiala model and is C^1 everywhere, which is what
     the Gauss-Newton linearisation needs (no if_else with a derivative jump).
+
+    sliding_ratio < 1 (not in the paper; 1 = eq. (2) exactly): beyond alpha_s the force
+    falls from F_y,max towards sliding_ratio * F_y,max, as a real tyre's sliding friction
+    is below its peak, by the factor 1 - (1 - ratio) (1 - exp(-(e / width)^2)) with e the
+    excess of |tan(alpha)| over tan(alpha_s); the factor has zero slope at e = 0, so the
+    force stays C^1.
     """
     c = cornering_stiffness_npr
     fmax = max_force_n
     zs = saturation_slip_tangent(c, fmax)
     z = ca.fmax(-zs, ca.fmin(zs, tan_alpha))
-    return c * z - c**2 / (3.0 * fmax) * ca.fabs(z) * z + c**3 / (27.0 * fmax**2) * z**3
+    force = c * z - c**2 / (3.0 * fmax) * ca.fabs(z) * z + c**3 / (27.0 * fmax**2) * z**3
+    if isinstance(sliding_ratio, (int, float)) and sliding_ratio == 1.0:
+        return force
+    excess = ca.fmax(0.0, ca.fabs(tan_alpha) - zs)
+    return force * (1.0 - (1.0 - sliding_ratio) * (1.0 - ca.exp(-(excess / sliding_width) ** 2)))
 
 
 # The friction circle sqrt((mu Fz)^2 - Fx^2) has no real value once the motor

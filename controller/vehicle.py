@@ -96,6 +96,8 @@ class VehicleParams:
     | friction_coefficient | - | tyre-road mu |
     | steering_ratio | - | kappa_delta, road-wheel angle / steering-wheel angle |
     | gravity_mps2 | m/s^2 | g |
+    | sliding_friction_ratio | - | F_y far beyond the peak / F_y,max (1: eq. (2), no fall) |
+    | sliding_slip_width | - | tan(alpha) beyond the peak over which F_y falls |
     """
 
     mass_kg: float = 1937.0
@@ -107,6 +109,16 @@ class VehicleParams:
     friction_coefficient: float = 1.0
     steering_ratio: float = 0.048
     gravity_mps2: float = GRAVITY_MPS2
+    # Not in the paper (its eq. (2) stays flat at F_y,max beyond the peak; 1.0 gives it
+    # back, as the paper's controller does). A real tyre slides with less force than its
+    # peak: 0.85 and 0.2 are the least-squares fit over alpha = 0.1-0.8 rad to a Magic
+    # Formula curve with the same stiffness and peak and textbook dry-asphalt shape factors
+    # C = 1.4, E = -1.5 (0.88 of the peak at 0.4 rad, 0.85 at 0.8; fit RMS 2 % of the peak).
+    # Why it matters: with a flat rear the model cannot predict that a rear sliding past
+    # its peak lets go, so the plans catch late; with it the CommonRoad car no longer spins
+    # and the double-track hold drops from 0.017 to 0.004 rad (README "Across plants").
+    sliding_friction_ratio: float = 0.85
+    sliding_slip_width: float = 0.2
     motor: MotorParams = dataclasses.field(default_factory=MotorParams)
 
     def __post_init__(self) -> None:
@@ -122,6 +134,9 @@ class VehicleParams:
         require_range(self, "steering_ratio", 0.0, 1.0, low_open=True,
                       why="road-wheel over steering-wheel angle")
         require_range(self, "gravity_mps2", 0.0, 100.0, low_open=True, unit="m/s^2")
+        require_range(self, "sliding_friction_ratio", 0.3, 1.0,
+                      why="a tyre slides with a good part of its peak force")
+        require_range(self, "sliding_slip_width", 0.0, 10.0, low_open=True)
         require(isinstance(self.motor, MotorParams), self, "motor", "must be MotorParams")
 
     @property

@@ -289,9 +289,10 @@ def scenario_from_dict(data: dict, source: str) -> Scenario:
     except ConfigError as exc:
         raise ConfigError(f"{where}: plant.type: {exc}") from None
     plant = build(plant_spec.params_class, plant_data, f"{where}: plant")
-    vehicle = build(VehicleParams, sections["vehicle"], f"{where}: vehicle")
     # the controller's own defaults (e.g. "paper"), under what the scenario says
     defaults = get_controller_spec(run.controller).settings_defaults
+    vehicle = build(VehicleParams, {**defaults.get("vehicle", {}), **sections["vehicle"]},
+                    f"{where}: vehicle")
     nmpc = build(NmpcSettings, {**defaults.get("nmpc", {}), **sections["nmpc"]},
                  f"{where}: nmpc")
     supervisor = build(SupervisorSettings, {**defaults.get("supervisor", {}),

@@ -23,6 +23,9 @@ def test_paper_controller_applies_the_papers_structure():
     # the default controller keeps this project's configuration
     default = load("paper-drift")
     assert default.nmpc == NmpcSettings() and default.supervisor == SupervisorSettings()
+    assert default.vehicle == VehicleParams()
+    assert sc.vehicle.sliding_friction_ratio == 1.0  # eq. (2)
+    assert default.vehicle.sliding_friction_ratio < 1.0
     assert default.nmpc.disturbance_observer and not sc.nmpc.disturbance_observer
 
 

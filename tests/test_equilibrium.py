@@ -20,8 +20,9 @@ def solver():
     return EquilibriumSolver()
 
 
-def test_sanity_point(solver):
-    eqs = solver.solve(20.0, -0.43)
+def test_sanity_point():
+    # REFERENCE.md's point is the paper's model: eq. (2)'s flat Fiala tyre
+    eqs = EquilibriumSolver(VehicleParams(sliding_friction_ratio=1.0)).solve(20.0, -0.43)
     assert len(eqs) == 1
     e = eqs[0]
     assert e.yaw_rate_radps == pytest.approx(0.4576, abs=5e-4)
@@ -30,6 +31,20 @@ def test_sanity_point(solver):
     assert e.rear_force_n == pytest.approx(4951, rel=2e-3)
     assert abs(e.steer_wheel_rad) < 3 * math.pi
     assert e.kind == "saddle" and not e.stable
+
+
+def test_a_rear_sliding_below_its_peak_moves_the_drift_point(solver):
+    # The default tyre falls beyond its peak (VehicleParams.sliding_friction_ratio): the
+    # saturated rear at alpha_r ~ 0.46 rad pushes ~10 % less, so the same (V, beta) comes
+    # with less yaw rate, more counter-steer and a faster-diverging unstable mode (measured
+    # r 0.458 -> 0.412 rad/s, delta -0.289 -> -0.313 rad, eigenvalue 4.4 -> 5.2 1/s).
+    paper = EquilibriumSolver(VehicleParams(sliding_friction_ratio=1.0)).solve(20.0, -0.43)[0]
+    eqs = solver.solve(20.0, -0.43)
+    assert len(eqs) == 1 and eqs[0].kind == "saddle"
+    e = eqs[0]
+    assert 0.85 * paper.yaw_rate_radps < e.yaw_rate_radps < paper.yaw_rate_radps
+    assert abs(e.road_wheel_angle_rad) > abs(paper.road_wheel_angle_rad)
+    assert max(ev.real for ev in e.eigenvalues) > max(ev.real for ev in paper.eigenvalues)
 
 
 def test_residual_is_zero_for_every_equilibrium(solver):

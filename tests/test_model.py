@@ -25,8 +25,11 @@ def reference_ode(x, u, vp=VP):
 
     def fiala(alpha, c, fmax):
         t = math.tan(alpha)
-        if abs(alpha) > math.atan(3 * fmax / c):
-            return fmax * math.copysign(1.0, alpha)
+        if abs(t) > 3 * fmax / c:  # beyond the peak: falls towards the sliding share
+            excess = abs(t) - 3 * fmax / c
+            fall = (1 - vp.sliding_friction_ratio) * (
+                1 - math.exp(-(excess / vp.sliding_slip_width) ** 2))
+            return fmax * math.copysign(1.0, alpha) * (1 - fall)
         return c * t - c**2 / (3 * fmax) * abs(t) * t + c**3 / (27 * fmax**2) * t**3
 
     fyf = fiala(alpha_f, vp.front_cornering_stiffness_npr, fzf)
@@ -47,12 +50,14 @@ STATES = [
 ]
 
 
+@pytest.mark.parametrize("vp", [VP, VehicleParams(sliding_friction_ratio=1.0)],
+                         ids=["sliding-tyre", "paper-tyre"])
 @pytest.mark.parametrize("x", STATES)
-def test_ode_matches_independent_evaluation(x):
-    f = ode_function(VP)
+def test_ode_matches_independent_evaluation(x, vp):
+    f = ode_function(vp)
     u = [0.3, -20.0]
     got = np.array(f(x, u)).ravel()
-    want = reference_ode(x, u)
+    want = reference_ode(x, u, vp)
     # The rear force passes a smooth saturation that changes it by < 1e-4 relative
     # (< 1 N here); through 1/m and b/I_zz that is < 5e-4 in the derivatives.
     np.testing.assert_allclose(got, want, rtol=1e-3, atol=5e-4)

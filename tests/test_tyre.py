@@ -68,3 +68,35 @@ def test_longitudinal_saturation_keeps_circle_real():
         assert math.isfinite(float(friction_circle_lateral_capacity(fx, mu_fz)))
     # in the normal range the smooth clip changes the force by less than 1e-4 relative
     assert float(saturate_longitudinal_force(4951.0, mu_fz)) == pytest.approx(4951.0, rel=1e-4)
+
+
+def fy_sliding(alpha, ratio=0.85, width=0.3):
+    return float(fiala_lateral_force(math.tan(alpha), C, FMAX, ratio, width))
+
+
+def test_sliding_ratio_one_is_the_paper_tyre():
+    for a in np.linspace(-1.2, 1.2, 25):
+        assert float(fiala_lateral_force(math.tan(a), C, FMAX, 1.0, 0.3)) == fy(a)
+
+
+def test_sliding_force_equals_fiala_up_to_the_peak_then_falls_to_the_sliding_share():
+    alpha_s = math.atan(saturation_slip_tangent(C, FMAX))
+    for a in np.linspace(0.0, alpha_s, 20):
+        assert fy_sliding(a) == pytest.approx(fy(a), rel=1e-12)
+    beyond = [fy_sliding(a) for a in np.linspace(alpha_s + 0.01, 0.8, 40)]
+    assert all(b < a for a, b in zip(beyond, beyond[1:], strict=False))
+    assert FMAX > beyond[0] > beyond[-1] > 0.85 * FMAX
+    assert fy_sliding(1.5) == pytest.approx(0.85 * FMAX, rel=0.01)
+    assert fy_sliding(-0.6) == pytest.approx(-fy_sliding(0.6), abs=1e-9)
+
+
+def test_sliding_force_is_c1_at_the_peak():
+    zs = saturation_slip_tangent(C, FMAX)
+    eps = 1e-6
+
+    def f(z):
+        return float(fiala_lateral_force(z, C, FMAX, 0.85, 0.3))
+
+    slope_above = (f(zs + 2 * eps) - f(zs + eps)) / eps
+    slope_below = (f(zs - eps) - f(zs - 2 * eps)) / eps
+    assert abs(slope_above) < 1.0 and abs(slope_below) < 1.0  # N per unit tan(alpha)
