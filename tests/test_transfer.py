@@ -8,17 +8,16 @@ import pytest
 from drift_testbed.experiments.drift import run_drift
 from drift_testbed.scenario import load
 
-# Measured (drift-testbed matrix, README "Across plants", traced 2026-12-21): under the
-# full-throttle step CommonRoad's rear keeps 0.6 F_z of side force for ~1 s (|F| = 1.09
-# F_z with the load transfer), where the model's friction circle leaves 0.14 mu F_z; the
-# car accelerates instead of rotating, the observer's yaw correction reaches -3.5 rad/s^2,
-# then the rear wheels spin up (slip ratio 0.18 -> 0.58 in 0.8 s) and the rear lets go;
-# the model, in which a small lift gives the rear its side force back at once, plans a
-# slow lift and counter-steer: beta -0.1 -> -0.8 rad in 0.9 s, spun out, 0 QP failures.
-COMMONROAD = ("CommonRoad single-track drift model: its rear grips ~1 s longer than the "
-              "model predicts under full throttle (yaw correction -3.5 rad/s^2), then "
-              "lets go as the wheels spin up; the model expects a lift to restore grip at "
-              "once, the catch comes late and the car spins (0 QP failures)")
+# Measured (drift-testbed matrix, README "Across plants", main 6d81b6f): CommonRoad no
+# longer spins (the sliding tyre) but holds paper-drift only to 0.071 rad: a sustained
+# 1.25 s oscillation, throttle 10-80 %, beta +/-0.1 rad around beta_ref. The rear slip
+# ratio follows the throttle (0.10 -> 0.36) and the yaw rate follows ~0.4 s later; the
+# model's rear force and side-force capacity follow the throttle at once, so each plan
+# over-corrects (paper-drift-deep passes at 0.035 rad; 0 QP failures).
+COMMONROAD = ("CommonRoad single-track drift model: no spin, but a 1.25 s throttle "
+              "oscillation (10-80 %, beta +/-0.1 rad; hold 0.071 rad > 0.05): its rear "
+              "slip ratio and yaw rate lag the throttle by ~0.4 s, the model's rear "
+              "responds at once (0 QP failures)")
 
 
 @pytest.mark.slow
@@ -28,7 +27,21 @@ COMMONROAD = ("CommonRoad single-track drift model: its rear grips ~1 s longer t
 def test_paper_drift_transfers_to_another_plant(plant):
     m = run_drift(load("paper-drift", plant=plant)).metrics
     assert m["activations"] == 1 and not m["spun_out"]
-    # measured: single-track 0.000, double-track 0.011 rad; 0.05 is the MuJoCo tests' bound
+    # measured: single-track 0.000, double-track 0.004 rad; 0.05 is the MuJoCo tests' bound
     assert m["hold_sideslip_rms_error_rad"] <= 0.05
     assert m["deactivated_at_s"] is not None  # handed back to the driver
     assert m["nmpc"]["qp_failures"] == 0
+
+
+@pytest.mark.slow
+def test_commonroad_holds_the_deep_drift_and_does_not_spin_on_paper_drift():
+    # What the sliding tyre changed (before it: both spun). Measured: deep 0.035 rad,
+    # paper-drift 0.071 rad (the oscillation above); 0.1 rad is the robustness sweeps'
+    # success bound, i.e. a drift held, if not within the matrix's 0.05.
+    deep = run_drift(load("paper-drift-deep", plant="commonroad")).metrics
+    assert deep["activations"] == 1 and not deep["spun_out"]
+    assert deep["hold_sideslip_rms_error_rad"] <= 0.05
+    assert deep["deactivated_at_s"] is not None
+    m = run_drift(load("paper-drift", plant="commonroad")).metrics
+    assert not m["spun_out"] and m["hold_sideslip_rms_error_rad"] <= 0.1
+    assert m["deactivated_at_s"] is not None
