@@ -118,9 +118,10 @@ class NmpcSettings:
     weight_throttle_rate: float = 300.0
     weight_normalisation: str = "squared"
     # Not in the paper: a soft limit on the front slip angle (controller.ocp.front_slip_excess).
-    # 0 weight = the paper's cost. 1000: without it a front that grips better than the model
-    # (MuJoCo front mu x 1.1) and 1 of 60 Monte-Carlo draws spin; nominal holds are alike
-    # (MuJoCo 0.013 vs 0.022 rad). Cost: a 0.0044 rad RTI offset on the model (README).
+    # 0 weight = the paper's cost. 1000: without it, with the sliding tyre, MuJoCo holds
+    # 0.087 / 0.083 rad instead of 0.012 / 0.029 and CommonRoad's deep drift spins (with
+    # the flat tyre: front mu x 1.1 and 1 of 60 Monte-Carlo draws spun). Cost: a 0.004 rad
+    # RTI offset on the model (README).
     weight_front_slip: float = 1000.0
     front_slip_scale_rad: float = 0.05
     front_slip_limit_fraction: float = 0.8
