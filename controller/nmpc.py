@@ -113,8 +113,9 @@ class NmpcSettings:
     weight_steer_rate: float = 50.0
     # 300, not the paper's 1e3 (issue 13): a quicker lift when the rear lets go. With the
     # sliding tyre (VehicleParams.sliding_friction_ratio) 1e3 leaves the CommonRoad car in
-    # a 0.12 rad throttle oscillation, 300 holds 0.07 rad; MuJoCo hold 0.022 -> 0.012 rad.
-    # 100-150 slow the MuJoCo car's deep drift (0.057-0.072 rad).
+    # a 0.118 rad throttle oscillation, 300 holds 0.071 rad; MuJoCo 0.023 -> 0.012 rad.
+    # 100-150 (measured before the sliding tyre) loosened the MuJoCo deep drift to
+    # 0.057-0.072 rad.
     weight_throttle_rate: float = 300.0
     weight_normalisation: str = "squared"
     # Not in the paper: a soft limit on the front slip angle (controller.ocp.front_slip_excess).

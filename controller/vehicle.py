@@ -115,8 +115,9 @@ class VehicleParams:
     # Formula curve with the same stiffness and peak and textbook dry-asphalt shape factors
     # C = 1.4, E = -1.5 (0.88 of the peak at 0.4 rad, 0.85 at 0.8; fit RMS 2 % of the peak).
     # Why it matters: with a flat rear the model cannot predict that a rear sliding past
-    # its peak lets go, so the plans catch late; with it the CommonRoad car no longer spins
-    # and the double-track hold drops from 0.017 to 0.004 rad (README "Across plants").
+    # its peak lets go, so the plans catch late; with it the CommonRoad car no longer spins,
+    # the double-track paper-drift hold is 0.004 rad instead of 0.010 and MuJoCo's 0.012
+    # instead of 0.018 (README "What each addition does").
     sliding_friction_ratio: float = 0.85
     sliding_slip_width: float = 0.2
     motor: MotorParams = dataclasses.field(default_factory=MotorParams)
