@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
+from controller.errors import StateError
 from controller.validation import check_fields, require, require_range, short_repr
 
 
@@ -103,3 +104,12 @@ class FrictionStep:
             return False
         self.done = True
         return True
+
+
+def finite_command(plant: str, road_wheel_angle_rad, throttle_pct) -> tuple[float, float]:
+    """(delta, tau) as floats; a NaN or infinite command raises StateError in apply(),
+    where it came in, instead of surfacing as a non-finite state a step later."""
+    delta, tau = float(road_wheel_angle_rad), float(throttle_pct)
+    if not (math.isfinite(delta) and math.isfinite(tau)):
+        raise StateError(f"{plant}.apply: non-finite command delta={delta}, throttle={tau}")
+    return delta, tau

@@ -57,7 +57,12 @@ from controller.errors import ConfigError, StateError
 from controller.validation import require, require_range
 from controller.vehicle import MotorParams, VehicleParams
 from drift_testbed.plants.api import PlanarState, Plant, PlantCapabilities, WheelData
-from drift_testbed.plants.common import CommonPlantParams, FrictionStep, after_friction_step
+from drift_testbed.plants.common import (
+    CommonPlantParams,
+    FrictionStep,
+    after_friction_step,
+    finite_command,
+)
 from drift_testbed.plants.perturbations import COMMON
 from drift_testbed.plants.registry import PlantSpec
 from drift_testbed.plants.sensors import DelayedNoisySensor
@@ -337,10 +342,7 @@ class CommonRoadPlant(Plant):
         self._sensor.reset(self._truth())
 
     def apply(self, road_wheel_angle_rad: float, throttle_pct: float) -> None:
-        delta, tau = float(road_wheel_angle_rad), float(throttle_pct)
-        if not (math.isfinite(delta) and math.isfinite(tau)):
-            raise StateError(f"CommonRoadPlant.apply: non-finite command delta={delta}, "
-                             f"throttle={tau}")
+        delta, tau = finite_command("CommonRoadPlant", road_wheel_angle_rad, throttle_pct)
         self._steer_cmd = min(max(delta, -self._steer_limit), self._steer_limit)
         self._throttle = min(max(tau, -100.0), 100.0)
 

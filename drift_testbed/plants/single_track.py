@@ -33,7 +33,12 @@ from controller.model import (
 from controller.validation import require
 from controller.vehicle import VehicleParams
 from drift_testbed.plants.api import PlanarState, Plant, PlantCapabilities, WheelData
-from drift_testbed.plants.common import CommonPlantParams, FrictionStep, after_friction_step
+from drift_testbed.plants.common import (
+    CommonPlantParams,
+    FrictionStep,
+    after_friction_step,
+    finite_command,
+)
 from drift_testbed.plants.perturbations import COMMON
 from drift_testbed.plants.registry import PlantSpec
 from drift_testbed.plants.sensors import DelayedNoisySensor
@@ -169,13 +174,8 @@ class SingleTrackPlant(Plant):
         self._sensor.reset(self._s[:3])
 
     def apply(self, road_wheel_angle_rad: float, throttle_pct: float) -> None:
-        cmd = np.array([road_wheel_angle_rad, throttle_pct], dtype=float)
-        if not np.all(np.isfinite(cmd)):
-            # the other plants refuse it here too: a NaN would only surface as a
-            # non-finite state after the next step, far from its cause
-            raise StateError(f"SingleTrackPlant.apply: non-finite command delta="
-                             f"{road_wheel_angle_rad}, throttle={throttle_pct}")
-        self._cmd = cmd
+        self._cmd = np.array(finite_command("SingleTrackPlant", road_wheel_angle_rad,
+                                            throttle_pct))
 
     def step(self, n: int = 1) -> None:
         if self._friction_step.due(self.time_s):

@@ -18,7 +18,7 @@ import numpy as np
 from controller.errors import ConfigError, StateError
 from controller.vehicle import MotorParams, VehicleParams
 from drift_testbed.plants.api import PlanarState, Plant, PlantCapabilities, WheelData
-from drift_testbed.plants.common import FrictionStep, after_friction_step
+from drift_testbed.plants.common import FrictionStep, after_friction_step, finite_command
 from drift_testbed.plants.double_track import model
 from drift_testbed.plants.double_track.params import DoubleTrackPlantParams
 from drift_testbed.plants.sensors import DelayedNoisySensor
@@ -141,10 +141,7 @@ class DoubleTrackPlant(Plant):
         self._sensor.reset(self._truth())
 
     def apply(self, road_wheel_angle_rad: float, throttle_pct: float) -> None:
-        delta, tau = float(road_wheel_angle_rad), float(throttle_pct)
-        if not (math.isfinite(delta) and math.isfinite(tau)):
-            raise StateError(f"DoubleTrackPlant.apply: non-finite command delta={delta}, "
-                             f"throttle={tau}")
+        delta, tau = finite_command("DoubleTrackPlant", road_wheel_angle_rad, throttle_pct)
         # actuator ranges (as on the MuJoCo car): the rack's travel, the pedal's 100 %
         limit = self.params.steering_limit_rad
         self._cmd = min(max(delta, -limit), limit)

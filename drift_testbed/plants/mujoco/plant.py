@@ -30,7 +30,7 @@ import numpy as np
 from controller.errors import ConfigError, StateError
 from controller.vehicle import MotorParams, VehicleParams
 from drift_testbed.plants.api import PlanarState, Plant, PlantCapabilities, WheelData
-from drift_testbed.plants.common import FrictionStep
+from drift_testbed.plants.common import FrictionStep, finite_command
 from drift_testbed.plants.mujoco.params import MujocoPlantParams
 from drift_testbed.plants.mujoco.tyre import ContactCounter, TyreSchedule
 from drift_testbed.plants.mujoco.variants import CHASSIS, CORNERS, FRONT, REAR, build_model
@@ -210,9 +210,7 @@ class MujocoPlant(Plant):
         self._check("reset")
 
     def apply(self, road_wheel_angle_rad: float, throttle_pct: float) -> None:
-        delta, tau = float(road_wheel_angle_rad), float(throttle_pct)
-        if not (math.isfinite(delta) and math.isfinite(tau)):
-            raise StateError(f"MujocoPlant.apply: non-finite command delta={delta}, throttle={tau}")
+        delta, tau = finite_command("MujocoPlant", road_wheel_angle_rad, throttle_pct)
         self._steer_cmd = min(max(delta, -self._steer_limit), self._steer_limit)
         self._throttle = min(max(tau, -100.0), 100.0)
 
