@@ -34,8 +34,7 @@ def fiala_lateral_force(tan_alpha, cornering_stiffness_npr, max_force_n,
     zs = saturation_slip_tangent(c, fmax)
     z = ca.fmax(-zs, ca.fmin(zs, tan_alpha))
     force = c * z - c**2 / (3.0 * fmax) * ca.fabs(z) * z + c**3 / (27.0 * fmax**2) * z**3
-    if isinstance(sliding_ratio, (int, float)) and sliding_ratio == 1.0:
-        return force
+    # with sliding_ratio = 1 the factor is exactly 1 (CasADi folds it away: eq. (2)'s graph)
     excess = ca.fmax(0.0, ca.fabs(tan_alpha) - zs)
     return force * (1.0 - (1.0 - sliding_ratio) * (1.0 - ca.exp(-(excess / sliding_width) ** 2)))
 
