@@ -73,6 +73,8 @@ def parse_toml(text: str, source: str) -> dict:
         raise ConfigError(f"{source}: not valid TOML: {exc}") from None
     except RecursionError:
         raise ConfigError(f"{source}: nested deeper than TOML parsing allows") from None
+    except ValueError as exc:  # e.g. an integer literal beyond Python's digit limit
+        raise ConfigError(f"{source}: not valid TOML: {exc}") from None
     if _depth(data, MAX_NESTING) > MAX_NESTING:
         raise ConfigError(f"{source}: tables or lists nested deeper than {MAX_NESTING} levels "
                           "(a scenario needs 2)")
@@ -89,9 +91,14 @@ def _coerce(value, kind, where: str):
     if kind is float:
         if isinstance(value, bool) or not isinstance(value, int | float):
             raise ConfigError(f"{where}: expected a number, got {short_repr(value)}")
-        if not math.isfinite(value):
+        try:
+            number = float(value)
+        except OverflowError:  # an integer beyond any float
+            raise ConfigError(f"{where}: must be finite, got an integer of "
+                              f"{len(str(abs(value)))} digits") from None
+        if not math.isfinite(number):
             raise ConfigError(f"{where}: must be finite, got {value!r}")
-        return float(value)
+        return number
     if kind is int:
         if isinstance(value, bool) or not isinstance(value, int):
             raise ConfigError(f"{where}: expected an integer, got {short_repr(value)}")
@@ -157,17 +164,19 @@ def build(cls, data: dict, where: str, sep: str = "."):
 _KEY = re.compile(r"^[A-Za-z_][A-Za-z0-9_-]*$")
 
 
-def parse_override(text: str) -> tuple[list[str], object]:
-    """'section.key=value' -> (['section', 'key'], value); value parsed as TOML, else string."""
+def parse_override(text: str, option: str = "--set",
+                   form: str = "section.key=value") -> tuple[list[str], object]:
+    """'section.key=value' -> (['section', 'key'], value); value parsed as TOML, else string.
+    option / form: how the error messages name the argument the text came from."""
     if "=" not in text:
-        raise ConfigError(f"--set {short_repr(text)}: expected section.key=value")
+        raise ConfigError(f"{option} {short_repr(text)}: expected {form}")
     path, raw = text.split("=", 1)
     keys = path.strip().split(".")
     if not all(_KEY.match(k) for k in keys):
-        raise ConfigError(f"--set {short_repr(text)}: {short_repr(path.strip())} is not a "
-                          "dotted key like nmpc.horizon_steps")
+        raise ConfigError(f"{option} {short_repr(text)}: {short_repr(path.strip())} is not a "
+                          "key like nmpc.horizon_steps")
     if len(keys) > MAX_NESTING:
-        raise ConfigError(f"--set {short_repr(text)}: key nested deeper than {MAX_NESTING}")
+        raise ConfigError(f"{option} {short_repr(text)}: key nested deeper than {MAX_NESTING}")
     try:
         value = parse_toml(f"v = {raw.strip()}", "--set")["v"]
     except ConfigError:

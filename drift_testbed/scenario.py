@@ -302,6 +302,15 @@ def scenario_from_dict(data: dict, source: str) -> Scenario:
                       f"{where}: estimator")
     driver = build(DriverTable, sections["driver"], f"{where}: driver")
     check_time_base(nmpc.sample_time_s, plant_spec.plant_timestep_s(plant), where)
+    step_s = getattr(plant, "friction_step_time_s", None)
+    if step_s is not None and step_s >= run.duration_s:
+        raise ConfigError(f"{where}: plant.friction_step_time_s: {step_s:g} s is not before "
+                          f"the end of the run (duration_s {run.duration_s:g} s): the step "
+                          "would never happen")
+    if run.duration_s < nmpc.sample_time_s:
+        raise ConfigError(f"{where}: duration_s: {run.duration_s:g} s is shorter than one "
+                          f"controller sample (nmpc.sample_time_s {nmpc.sample_time_s:g} s): "
+                          "the run would have nothing to simulate")
     convergence = None
     if run.kind == "convergence":
         if "convergence" not in data:
@@ -338,13 +347,15 @@ def resolve(name_or_path: str) -> Path:
     builtins = builtin_scenarios()
     if name_or_path in builtins:
         return builtins[name_or_path]
+    if not name_or_path:
+        raise ConfigError("SCENARIO: empty (give a built-in name or a .toml path)")
     path = Path(name_or_path)
+    if path.is_dir():
+        raise ConfigError(f"{name_or_path}: is a folder, not a scenario file")
     if path.suffix == ".toml" or path.exists():
         if not path.is_file():
             raise ConfigError(f"{name_or_path}: scenario file not found")
         return path
-    if not name_or_path:
-        raise ConfigError("SCENARIO: empty (give a built-in name or a .toml path)")
     raise ConfigError(
         f"{name_or_path}: unknown scenario (built-in: {', '.join(builtins) or 'none'})"
     )
@@ -357,7 +368,7 @@ def switch_plant(data: dict, plant_name: str) -> tuple[dict, list[str]]:
     known = {f.name for f in dataclasses.fields(spec.params_class)}
     old = data.get("plant", {})
     if not isinstance(old, dict):
-        old = {}
+        raise ConfigError(f"plant: expected a table, got {short_repr(old)}")
     kept = {k: v for k, v in old.items() if k in known}
     dropped = sorted(k for k in old if k not in known and k != "type")
     return {**data, "plant": {"type": plant_name, **kept}}, dropped
@@ -379,7 +390,10 @@ def load(name_or_path: str, overrides: list[str] | None = None, *, plant: str | 
     path = resolve(name_or_path)
     data = read_scenario_file(path)
     if plant is not None:
-        data, dropped = switch_plant(data, plant)
+        try:
+            data, dropped = switch_plant(data, plant)
+        except ConfigError as exc:
+            raise ConfigError(f"{path}: {exc}") from None
         if dropped and notes is not None:
             notes.append(f"--plant {plant}: dropped [plant] fields it does not have: "
                          f"{', '.join(dropped)}")

@@ -56,7 +56,7 @@ def parse_plant(text: str, overrides: list[str] | None = None):
     spec = get_plant_spec(name)
     values = {}
     for item in [i for i in rest.split(",") if i] + list(overrides or []):
-        keys, value = parse_override(item)
+        keys, value = parse_override(item, f"--plant {name}:", "FIELD=VALUE")
         if len(keys) != 1:
             raise ConfigError(f"plant-check {text!r}: {item!r} should be FIELD=VALUE")
         values[keys[0]] = value

@@ -5,7 +5,9 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
+import tempfile
 from pathlib import Path
 
 from controller.errors import ConfigError
@@ -53,12 +55,30 @@ def integer(low: int, high: int):
     return parse
 
 
+def _check_writable(path: Path, option: str) -> None:
+    """Refuse, before any work, a path whose nearest existing folder cannot be written
+    (/proc, a read-only mount, no permission): otherwise the run would end with an
+    OSError after it had been computed. Probed by creating and removing an empty folder
+    there, as permission bits do not tell (root, special file systems)."""
+    ancestor = path if path.is_dir() else path.parent
+    while not ancestor.exists() and ancestor != ancestor.parent:
+        ancestor = ancestor.parent
+    if not ancestor.is_dir():
+        raise ConfigError(f"{option} {path}: {ancestor} is not a folder")
+    try:
+        os.rmdir(tempfile.mkdtemp(prefix=".drift-testbed-probe-", dir=ancestor))
+    except OSError as exc:
+        raise ConfigError(f"{option} {path}: cannot write in {ancestor} "
+                          f"({exc.strerror or exc})") from None
+
+
 def output_folder(path: Path, option: str = "--out") -> Path:
-    """A folder to write into: it may exist (as a folder) or not yet."""
+    """A folder to write into: it may exist (as a folder) or not yet; writable."""
     if path.exists() and not path.is_dir():
         raise ConfigError(f"{option} {path}: exists and is not a folder")
     if not path.exists() and path.parent.exists() and not path.parent.is_dir():
         raise ConfigError(f"{option} {path}: {path.parent} is not a folder")
+    _check_writable(path, option)
     return path
 
 
@@ -72,6 +92,7 @@ def output_file(path: Path, suffixes: tuple[str, ...], option: str = "--out") ->
                           f" (use {' or '.join(suffixes)})")
     if path.parent.exists() and not path.parent.is_dir():
         raise ConfigError(f"{option} {path}: {path.parent} is not a folder")
+    _check_writable(path, option)
     return path
 
 

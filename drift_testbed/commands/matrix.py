@@ -4,6 +4,7 @@ run's files under DIR/<scenario>/<plant>/."""
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 from controller.errors import ConfigError
@@ -37,9 +38,12 @@ def main(args) -> int:
     from drift_testbed.plants import plant_names
 
     def names(text, default, what):
-        items = default if text is None else [s.strip() for s in text.split(",") if s.strip()]
-        if not items:
-            raise ConfigError(f"--{what}: empty list")
+        items = default if text is None else [s.strip() for s in text.split(",")]
+        if not items or "" in items:
+            raise ConfigError(f"--{what}: empty list or empty item in {text!r}")
+        twice = sorted({i for i in items if items.count(i) > 1})
+        if twice:
+            raise ConfigError(f"--{what}: {', '.join(twice)} given more than once")
         return items
 
     scenarios = names(args.scenarios, list(DRIFT_SCENARIOS + QUIET_SCENARIOS), "scenarios")
@@ -51,4 +55,10 @@ def main(args) -> int:
     progress.done()
     print(markdown_table(cells))
     print(f"{sum(c.passed for c in cells)}/{len(cells)} cells pass; wrote {out}/matrix.md")
-    return 0
+    # a cell that errored is a missing measurement, not a failed drift: the table is
+    # incomplete, so the command fails (a failed cell is a result: exit 0)
+    errored = [c for c in cells if c.error]
+    for c in errored:
+        print(f"drift-testbed matrix: {c.scenario} on {c.plant} errored: {c.error}",
+              file=sys.stderr)
+    return 1 if errored else 0

@@ -28,12 +28,18 @@ def register(subparsers) -> None:
 def parse_overrides(items: list[str], model: str | None = None) -> MujocoPlantParams:
     """`--set FIELD=VALUE` items as MujocoPlantParams, through the scenario parser
     (drift_testbed.config), so types and unknown fields are checked the same way."""
-    values = {} if model is None else {"model": model}
+    values = {}
     for item in items:
-        keys, value = parse_override(item)
+        keys, value = parse_override(item, "--set", "FIELD=VALUE")
         if len(keys) != 1:
             raise ConfigError(f"--set {item!r}: expected FIELD=VALUE (no section)")
         values[keys[0]] = value
+    if model is not None:
+        try:
+            build(MujocoPlantParams, {"model": model}, "--model", sep=" ")
+        except ConfigError as exc:
+            raise ConfigError(str(exc).replace("--model model:", "--model:")) from None
+        values["model"] = model
     return build(MujocoPlantParams, values, "--set")
 
 

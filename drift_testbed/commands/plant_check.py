@@ -4,10 +4,12 @@ open loop, the same way for each (drift_testbed.characterise)."""
 from __future__ import annotations
 
 import json
+import math
 import sys
 from pathlib import Path
 
 from controller.errors import ConfigError
+from drift_testbed.commands.args import output_folder
 
 
 def register(subparsers) -> None:
@@ -23,7 +25,8 @@ def register(subparsers) -> None:
                    help="plant parameter override for every --plant, repeatable")
     p.add_argument("--speeds", default=None, metavar="V1,V2,...",
                    help="speeds (m/s) of the cornering-stiffness sweeps (default 8,10,20,25,30;"
-                        " 20 m/s is always measured: the peaks come from it)")
+                        " each in 2-80 m/s; 20 m/s is always measured: the peaks come from "
+                        "it)")
     p.add_argument("--json", action="store_true", help="print the JSON report")
     p.add_argument("--out", type=Path, default=None,
                    help="folder for plant_check.json and tyre_curves.png")
@@ -46,17 +49,34 @@ def _table(report: dict) -> str:
     return "\n".join(lines)
 
 
+# the cornering test needs a moving car (the model is singular near standstill) and a
+# road car's speeds
+_SPEED_RANGE_MPS = (2.0, 80.0)
+
+
+def _speeds(text: str) -> tuple[float, ...]:
+    lo, hi = _SPEED_RANGE_MPS
+    try:
+        speeds = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        raise ConfigError(f"--speeds {text!r}: expected numbers separated by commas"
+                          ) from None
+    bad = [v for v in speeds if not (math.isfinite(v) and lo <= v <= hi)]
+    if bad:
+        raise ConfigError(f"--speeds {text!r}: each speed must be in [{lo:g}, {hi:g}] m/s, "
+                          f"got {bad[0]:g}")
+    return speeds
+
+
 def run(args) -> int:
     from drift_testbed.characterise.report import STIFFNESS_SPEEDS_MPS, run_plant_check
     from drift_testbed.outputs import _clean
 
     speeds = STIFFNESS_SPEEDS_MPS
-    if args.speeds:
-        try:
-            speeds = tuple(float(v) for v in args.speeds.split(","))
-        except ValueError:
-            raise ConfigError(f"--speeds {args.speeds!r}: expected numbers separated by commas"
-                              ) from None
+    if args.speeds is not None:
+        speeds = _speeds(args.speeds)
+    if args.out is not None:
+        output_folder(args.out)
     report = run_plant_check(args.plant or ["mujoco"], args.set, args.out, speeds=speeds,
                              progress=lambda m: print(m, file=sys.stderr, flush=True))
     if args.json:

@@ -65,7 +65,7 @@ def driver_model(assignments: list[str]):
 
     values = {}
     for text in assignments:
-        keys, value = parse_override(text)
+        keys, value = parse_override(text, "--driver-model", "FIELD=VALUE")
         if len(keys) != 1:
             raise ConfigError(f"--driver-model {text!r}: expected FIELD=VALUE (fields: "
                               f"{', '.join(f.name for f in dataclasses.fields(DriverModel))})")

@@ -20,6 +20,7 @@ def register(sub) -> None:
 
 def main(args) -> int:
     from drift_testbed.experiments.run_folder import (
+        read_json_object,
         read_metrics,
         read_states,
         read_timeseries,
@@ -31,6 +32,8 @@ def main(args) -> int:
     read_timeseries(args.run_dir, "replay")
     read_metrics(args.run_dir, "replay")
     read_states(args.run_dir, "replay")
+    if (args.run_dir / "plant.json").exists():
+        read_json_object(args.run_dir / "plant.json", "replay", "plant record")
     out = output_file(args.record or args.run_dir / "recording.rrd", (".rrd",), "--record")
     summary = replay(args.run_dir, out, scene_every=args.scene_every or DEFAULT_SCENE_EVERY)
     car = summary["car"] if summary["has_car"] else "no qpos in states.npz: box car"

@@ -155,6 +155,12 @@ class _EquilibriumCache:
         self._eq = None
 
     def get(self, speed_ref: float, sideslip_ref: float):
+        """The drift equilibrium near the reference, None if there is none; a reference
+        outside the model's domain (a spinning car's beta, which the supervisor's ramps
+        start from) has none, instead of being a configuration error."""
+        if not (speed_ref > 0 and abs(sideslip_ref) < math.pi / 2):
+            self._key = self._eq = None
+            return None
         key = (speed_ref, sideslip_ref)
         if self._key is None or abs(key[0] - self._key[0]) > 5e-2 or abs(
                 key[1] - self._key[1]) > 5e-3:

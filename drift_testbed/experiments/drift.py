@@ -126,12 +126,13 @@ def run_drift_scenario(scenario: Scenario, out: Path, progress=None,
         return EXIT_CODES[Termination.INTERRUPTED]
     if progress is not None:
         progress.done()
-    act = m["activated_at_s"]
+    act, deact = m["activated_at_s"], m["deactivated_at_s"]
     hold = m["hold_sideslip_rms_error_rad"]
     qp = m["nmpc"]["qp_failures"] if m["nmpc"] else "-"
     print(f"{m['plant']}: {m['termination']}, activated at "
           f"{'never' if act is None else f'{act:.2f} s'}, deactivated at "
-          f"{m['deactivated_at_s']}, activations {m['activations']}, spun out {m['spun_out']}, "
+          f"{'never' if deact is None else f'{deact:.2f} s'}, activations "
+          f"{m['activations']}, spun out {m['spun_out']}, "
           f"hold beta RMS error {'-' if hold is None else f'{hold:.4f} rad'}, "
           f"QP failures {qp}, real-time factor {m['real_time_factor']:.1f}")
     print(f"wrote {out}/metrics.json, timeseries.csv, states.npz, plant.json and plots")

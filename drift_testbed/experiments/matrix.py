@@ -14,8 +14,10 @@ import csv
 import dataclasses
 from pathlib import Path
 
+from controller.errors import ConfigError
+from drift_testbed.config import read_text_file
 from drift_testbed.outputs import write_json
-from drift_testbed.scenario import builtin_scenarios, load
+from drift_testbed.scenario import load, resolve
 
 DRIFT_SCENARIOS = ("paper-drift", "paper-drift-right", "paper-drift-deep")
 QUIET_SCENARIOS = ("straight-full-throttle", "normal-cornering")
@@ -87,15 +89,18 @@ def run_matrix(scenarios: list[str], plants: list[str], out: Path, *,
     from drift_testbed.sweep.execute import local_results
 
     overrides = list(overrides or [])
-    paths = builtin_scenarios()
-    tasks, meta = [], {}
+    tasks, meta, order = [], {}, {}
     for name in scenarios:
-        path = paths.get(name)
-        source = str(path) if path else name
-        text = Path(source).read_text()
+        path = resolve(name)
+        source = str(path)
+        text = read_text_file(path, "scenario file")
         for plant in plants:
             # validates every cell before any work (bad --set or plant: one line)
             sc = load(source, overrides, plant=plant)
+            if sc.kind != "drift":
+                raise ConfigError(f"--scenarios {name}: kind {sc.kind!r}; the matrix judges "
+                                  "drift scenarios (kind = 'drift')")
+            order[(sc.name, plant)] = len(order)
             run_id = f"{sc.name}/{plant}"
             meta[run_id] = sc
             tasks.append({"run_id": run_id, "scenario_text": text, "scenario_source": source,
@@ -118,8 +123,6 @@ def run_matrix(scenarios: list[str], plants: list[str], out: Path, *,
             cells.append(Cell(sc.name, plant, ok, tuple(why), m))
         if progress is not None:
             progress(len(cells) / len(tasks), f"{sc.name} on {plant}")
-    order = {(s, p): i for i, (s, p) in enumerate(
-        (load(paths[s] if s in paths else s).name, p) for s in scenarios for p in plants)}
     cells.sort(key=lambda c: order.get((c.scenario, c.plant), 0))
     write_matrix(out, cells)
     return cells

@@ -70,18 +70,25 @@ def read_timeseries(run_dir: Path, command: str, required: tuple[str, ...] = ("t
     return {c: values[:, j] for j, c in enumerate(header)}
 
 
-def read_metrics(run_dir: Path, command: str) -> dict:
-    """metrics.json as a dict ({} if the folder has none)."""
-    path = Path(run_dir) / "metrics.json"
-    if not path.exists():
-        return {}
+def read_json_object(path: Path, command: str, what: str) -> dict:
+    """A JSON object file of a run folder (metrics.json, plant.json), ConfigError if it
+    is not one."""
     try:
-        data = json.loads(read_text_file(path, "metrics file"))
+        data = json.loads(read_text_file(path, what))
     except json.JSONDecodeError as exc:
         raise ConfigError(f"{command}: {path}: not valid JSON ({exc.msg}, line "
                           f"{exc.lineno})") from None
     if not isinstance(data, dict):
         raise ConfigError(f"{command}: {path}: expected a JSON object")
+    return data
+
+
+def read_metrics(run_dir: Path, command: str) -> dict:
+    """metrics.json as a dict ({} if the folder has none)."""
+    path = Path(run_dir) / "metrics.json"
+    if not path.exists():
+        return {}
+    data = read_json_object(path, command, "metrics file")
     events = data.get("events", [])
     if not isinstance(events, list) or not all(
             isinstance(e, dict) and isinstance(e.get("text"), str)

@@ -33,12 +33,14 @@ LOOP_COLUMNS = [
     "time_s", "speed_mps", "sideslip_rad", "yaw_rate_radps", "speed_ref_mps",
     "sideslip_ref_rad", "driver_steer_rad", "driver_throttle_pct", "applied_steer_rad",
     "applied_throttle_pct", "road_wheel_angle_rad", "active", "solve_time_ms",
-    "x_m", "y_m", "heading_rad",
+    "x_m", "y_m", "heading_rad", "true_speed_mps", "true_sideslip_rad",
 ]
 # A run "spun out" when |beta| passed this while the car moved faster than
 # SPIN_MIN_SPEED_MPS: 1 rad (57 deg) is well past any drift the driver can request
 # (|beta_ref| = |kappa_beta| * 3 pi = 1.9 rad only at full lock) and past which
 # neither the plant cars nor the model recover in these tests. The run ends there.
+# Judged on the plant's true state (true_* columns), not on the measurement the
+# controller sees: sensor noise or latency must not make a straight-driving car "spin".
 SPIN_SIDESLIP_RAD = 1.0
 SPIN_MIN_SPEED_MPS = 3.0
 # Preallocation guard: a run longer than this many samples is refused at load time
@@ -110,6 +112,7 @@ def run_closed_loop(plant: Plant, controller: Controller, duration_s: float, *,
                 drv = driver.sample(t) if driver is not None else None
                 out = controller.step(t, y, drv)
                 xy = plant.position_m()
+                true_v, true_beta = plant.speed_mps(), plant.sideslip_rad()
                 row = {"time_s": t, "speed_mps": y[0], "sideslip_rad": y[1],
                        "yaw_rate_radps": y[2], "speed_ref_mps": out.speed_ref_mps,
                        "sideslip_ref_rad": out.sideslip_ref_rad,
@@ -120,6 +123,7 @@ def run_closed_loop(plant: Plant, controller: Controller, duration_s: float, *,
                        "road_wheel_angle_rad": plant.road_wheel_angle_rad(),
                        "active": float(out.active), "solve_time_ms": out.solve_time_ms,
                        "x_m": xy[0], "y_m": xy[1], "heading_rad": plant.heading_rad(),
+                       "true_speed_mps": true_v, "true_sideslip_rad": true_beta,
                        **out.log}
                 rec.append(row)
                 if has_qpos:
@@ -129,14 +133,15 @@ def run_closed_loop(plant: Plant, controller: Controller, duration_s: float, *,
                 for e in out.events:
                     event(e)
                 obs.on_step(row, plant, out)
-                if out.abort is not None:
-                    termination = Termination.CONTROLLER_ABORTED
-                    break
-                if abs(y[1]) >= SPIN_SIDESLIP_RAD and y[0] > SPIN_MIN_SPEED_MPS:
+                # a spin first: a controller that gives up on a spinning car is a spin
+                if abs(true_beta) >= SPIN_SIDESLIP_RAD and true_v > SPIN_MIN_SPEED_MPS:
                     termination = Termination.SPUN_OUT
                     event(Event(t, EventKind.SPUN_OUT, Level.WARN,
-                                f"spun out: |beta| = {abs(y[1]):.2f} rad >= "
-                                f"{SPIN_SIDESLIP_RAD} rad at V = {y[0]:.1f} m/s"))
+                                f"spun out: |beta| = {abs(true_beta):.2f} rad >= "
+                                f"{SPIN_SIDESLIP_RAD} rad at V = {true_v:.1f} m/s"))
+                    break
+                if out.abort is not None:
+                    termination = Termination.CONTROLLER_ABORTED
                     break
                 plant.apply(out.road_wheel_angle_cmd_rad, out.throttle_cmd_pct)
                 plant.step(n_sub)

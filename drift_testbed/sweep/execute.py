@@ -136,6 +136,9 @@ def _result_or_failure(fut, tasks, futures) -> dict:
         return {"run_id": task["run_id"], "lost": f"{type(exc).__name__}: {exc}"}
 
 
+WORKER_WAIT_S = 30.0
+
+
 def dask_results(tasks: list[dict], address: str):
     try:
         from distributed import Client, as_completed
@@ -143,9 +146,16 @@ def dask_results(tasks: list[dict], address: str):
         raise ConfigError("--scheduler needs Dask: pip install 'drift-testbed[cluster]'") from None
     try:
         client = Client(address, timeout="10s")
-    except (OSError, TimeoutError) as exc:
+    except (OSError, TimeoutError, ValueError) as exc:  # ValueError: a malformed address
         raise ConfigError(f"--scheduler {address}: cannot connect ({exc})") from None
     try:
+        # a scheduler without workers would leave the sweep waiting with no progress
+        try:
+            client.wait_for_workers(1, timeout=WORKER_WAIT_S)
+        except (OSError, TimeoutError) as exc:
+            raise ConfigError(f"--scheduler {address}: no worker joined within "
+                              f"{WORKER_WAIT_S:g} s ({exc or 'timed out'}); start "
+                              "`dask worker ADDRESS` on the cluster") from None
         futures = client.map(execute_run, tasks, pure=False,
                              key=[f"drift-run-{t['run_id']}" for t in tasks])
         try:

@@ -145,6 +145,16 @@ def expand_all(varies: list[Vary], plant_spec) -> list[Vary]:
     dup = {n for n in names if names.count(n) > 1}
     if dup:
         raise ConfigError(f"--vary: {sorted(dup)[0]} given more than once")
+    # two names for one field (a perturbation and its dotted key, e.g. friction and
+    # plant.friction_scale): the later would win while the results list both
+    targets: dict[str, str] = {}
+    for v in out:
+        sample = v.low if v.kind == "range" else v.values[0]
+        for ov in perturbations.overrides_for(v.name, sample, plant_spec):
+            key = ov.split("=", 1)[0]
+            if key in targets:
+                raise ConfigError(f"--vary: {targets[key]} and {v.name} both set {key}")
+            targets[key] = v.name
     return out
 
 

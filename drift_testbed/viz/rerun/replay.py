@@ -150,7 +150,9 @@ def _run_model(run_dir: Path, npz: dict, nq: int):
     run wrote one, else the default build of states.npz's model_name."""
     record = run_dir / "plant.json"
     if record.is_file():
-        model = _model_from_record(json.loads(record.read_text()), record)
+        from drift_testbed.experiments.run_folder import read_json_object
+
+        model = _model_from_record(read_json_object(record, "replay", "plant record"), record)
         if model is not None:
             if model.nq != nq:
                 raise ConfigError(f"replay: states.npz qpos has {nq} columns, the model of "

@@ -41,8 +41,13 @@ def open_recording(record: str | Path | None = None, spawn: bool = False,
             raise ConfigError(f"--record {path}: folder {path.parent} does not exist")
         try:
             # checked here: a FileSink that cannot write fails only inside set_sinks,
-            # after the stream has buffered data it would then drop with a warning
+            # after the stream has buffered data it would then drop with a warning; the
+            # probe leaves no file behind, so that a viewer that then fails to open
+            # (the run goes on without Rerun) does not leave an empty .rrd
+            existed = path.exists()
             path.open("ab").close()
+            if not existed:
+                path.unlink()
         except OSError as exc:
             raise ConfigError(f"--record {path}: cannot write: {exc.strerror}") from None
     rec = None
