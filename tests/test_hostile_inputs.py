@@ -234,3 +234,28 @@ def test_errors_name_the_argument_the_user_gave(capsys, argv, match):
     assert cli.main(argv) == 2
     err = capsys.readouterr().err
     assert match in err and "--set" not in err
+
+
+def test_an_empty_vary_value_is_refused_not_dropped():
+    from drift_testbed.sweep.plan import parse_vary
+
+    with pytest.raises(ConfigError, match="an empty value between commas"):
+        parse_vary("plant.friction_scale=0.5,,0.7")
+
+
+def test_a_scheduler_that_does_not_answer_is_refused_in_bounded_time(monkeypatch):
+    import threading
+
+    import drift_testbed.sweep.execute as execute
+
+    monkeypatch.setattr(execute, "CONNECT_WAIT_S", 0.5)
+    never = threading.Event()
+
+    def hanging_client(address, timeout):
+        never.wait(30)  # a listener that never finishes the handshake
+
+    try:
+        with pytest.raises(ConfigError, match=r"cannot connect \(no answer within 0.5 s\)"):
+            execute._connect(hanging_client, "tcp://127.0.0.1:1")
+    finally:
+        never.set()

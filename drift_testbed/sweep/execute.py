@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import sys
 import tempfile
+import threading
 from pathlib import Path
 
 from controller.errors import ConfigError
@@ -137,6 +138,29 @@ def _result_or_failure(fut, tasks, futures) -> dict:
 
 
 WORKER_WAIT_S = 30.0
+CONNECT_WAIT_S = 20.0
+
+
+def _connect(client_class, address: str):
+    """A Dask client, ConfigError within CONNECT_WAIT_S otherwise. Client's own timeout
+    does not bound the handshake: something listening at the address that does not
+    speak Dask would keep it waiting, so the connection is made in a daemon thread
+    (left behind if it hangs; it does not keep the process alive)."""
+    box: dict = {}
+
+    def connect() -> None:
+        try:
+            box["client"] = client_class(address, timeout="10s")
+        except Exception as exc:  # noqa: BLE001 - reported below, in one line
+            box["error"] = exc
+
+    thread = threading.Thread(target=connect, name="dask-connect", daemon=True)
+    thread.start()
+    thread.join(CONNECT_WAIT_S)
+    if "client" in box:
+        return box["client"]
+    exc = box.get("error", f"no answer within {CONNECT_WAIT_S:g} s")
+    raise ConfigError(f"--scheduler {address}: cannot connect ({exc})")
 
 
 def dask_results(tasks: list[dict], address: str):
@@ -144,10 +168,7 @@ def dask_results(tasks: list[dict], address: str):
         from distributed import Client, as_completed
     except ImportError:
         raise ConfigError("--scheduler needs Dask: pip install 'drift-testbed[cluster]'") from None
-    try:
-        client = Client(address, timeout="10s")
-    except (OSError, TimeoutError, ValueError) as exc:  # ValueError: a malformed address
-        raise ConfigError(f"--scheduler {address}: cannot connect ({exc})") from None
+    client = _connect(Client, address)
     try:
         # a scheduler without workers would leave the sweep waiting with no progress
         try:

@@ -82,9 +82,11 @@ def parse_vary(text: str) -> Vary:
         # rounded so 0.6:1.1:6 gives 0.7, not 0.7000000000000001, in ids and columns
         values = tuple(round(float(v), 12) for v in np.linspace(start, stop, count))
         return Vary(name, "grid", values=values)
-    parts = [v for v in spec.split(",") if v.strip()]
-    if not parts:
+    parts = spec.split(",")
+    if not spec.strip():
         raise ConfigError(f"--vary {shown}: no values")
+    if not all(v.strip() for v in parts):
+        raise ConfigError(f"--vary {shown}: an empty value between commas")
     if len(parts) > MAX_RUNS:
         raise ConfigError(f"--vary {shown}: more than {MAX_RUNS} values")
     values = tuple(_number(v, shown) for v in parts)
