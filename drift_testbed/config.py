@@ -174,7 +174,7 @@ def parse_override(text: str, option: str = "--set",
     keys = path.strip().split(".")
     if not all(_KEY.match(k) for k in keys):
         raise ConfigError(f"{option} {short_repr(text)}: {short_repr(path.strip())} is not a "
-                          "key like nmpc.horizon_steps")
+                          "dotted key like nmpc.horizon_steps")
     if len(keys) > MAX_NESTING:
         raise ConfigError(f"{option} {short_repr(text)}: key nested deeper than {MAX_NESTING}")
     try:

@@ -242,7 +242,7 @@ def test_files_that_are_not_scenarios(tmp_path, content, message):
 def test_a_folder_or_missing_file_as_scenario(tmp_path):
     assert "not found" in _clean(_run("run", str(tmp_path / "none.toml")))
     (tmp_path / "d.toml").mkdir()
-    assert "not found" in _clean(_run("run", str(tmp_path / "d.toml")))
+    assert "is a folder, not a scenario file" in _clean(_run("run", str(tmp_path / "d.toml")))
 
 
 # --- the commands' own arguments -----------------------------------------------------------

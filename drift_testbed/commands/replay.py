@@ -29,14 +29,17 @@ def main(args) -> int:
     from drift_testbed.viz.rerun.replay import replay
 
     # a broken or foreign folder is refused here, in one line, before a recording is opened
-    read_timeseries(args.run_dir, "replay")
+    # the car's state and pose: what every recording draws (empty or NaN is a broken file)
+    pose = ("speed_mps", "sideslip_rad", "yaw_rate_radps", "x_m", "y_m", "heading_rad")
+    read_timeseries(args.run_dir, "replay", required=("time_s", *pose), finite=pose)
     read_metrics(args.run_dir, "replay")
     read_states(args.run_dir, "replay")
     if (args.run_dir / "plant.json").exists():
         read_json_object(args.run_dir / "plant.json", "replay", "plant record")
     out = output_file(args.record or args.run_dir / "recording.rrd", (".rrd",), "--record")
     summary = replay(args.run_dir, out, scene_every=args.scene_every or DEFAULT_SCENE_EVERY)
-    car = summary["car"] if summary["has_car"] else "no qpos in states.npz: box car"
+    car = (summary["car"] if summary["has_car"] else "no qpos in states.npz: box car"
+           if (args.run_dir / "states.npz").is_file() else "no states.npz: box car")
     print(f"wrote {out}: {summary['samples']} samples, {summary['scene_frames']} scene frames, "
           f"{summary['events']} events, {summary['plans']} NMPC plans, "
           f"{'wheel data' if summary['wheels'] else 'no wheel data'} ({car})")

@@ -17,6 +17,8 @@ from drift_testbed.config import read_text_file
 
 # a run folder's timeseries.csv is at most 360 000 rows (1 h at 100 Hz) of ~30 numbers
 MAX_TIMESERIES_BYTES = 200_000_000
+# no state of a run comes near this (positions in m over an hour at 100 m/s: 4e5)
+MAX_ABS_VALUE = 1e9
 
 
 def check_run_folder(run_dir: Path, command: str) -> Path:
@@ -29,12 +31,18 @@ def check_run_folder(run_dir: Path, command: str) -> Path:
     return run_dir
 
 
-def read_timeseries(run_dir: Path, command: str, required: tuple[str, ...] = ("time_s",)
-                    ) -> dict[str, np.ndarray]:
-    """timeseries.csv as {column: float array}; empty cells are NaN."""
+def read_timeseries(run_dir: Path, command: str, required: tuple[str, ...] = ("time_s",),
+                    finite: tuple[str, ...] = ()) -> dict[str, np.ndarray]:
+    """timeseries.csv as {column: float array}; empty cells are NaN. `required` columns
+    must exist, `finite` ones hold finite numbers within MAX_ABS_VALUE in every row."""
     path = check_run_folder(run_dir, command) / "timeseries.csv"
     if not path.is_file():
         raise ConfigError(f"{command}: {path} not found (is {run_dir} a finished run folder?)")
+    if (Path(run_dir) / "metrics.json").is_file():
+        kind = read_metrics(run_dir, command).get("kind")
+        if kind == "convergence":
+            raise ConfigError(f"{command}: {run_dir} is a convergence run folder (one block "
+                              "per initial state); give a drift run's folder")
     if path.stat().st_size > MAX_TIMESERIES_BYTES:
         raise ConfigError(f"{command}: {path}: larger than a run's timeseries can be")
     try:
@@ -67,6 +75,13 @@ def read_timeseries(run_dir: Path, command: str, required: tuple[str, ...] = ("t
     t = values[:, header.index("time_s")]
     if not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0):
         raise ConfigError(f"{command}: {path}: time_s must be finite and increasing")
+    for c in finite:
+        col = values[:, header.index(c)]
+        bad = np.flatnonzero(~(np.abs(col) <= MAX_ABS_VALUE))
+        if bad.size:
+            raise ConfigError(f"{command}: {path}: line {bad[0] + 2}, column {c}: "
+                              f"{float(col[bad[0]])!r} is not a finite number within "
+                              f"{MAX_ABS_VALUE:g} (a run writes none)")
     return {c: values[:, j] for j, c in enumerate(header)}
 
 
