@@ -307,6 +307,11 @@ def scenario_from_dict(data: dict, source: str) -> Scenario:
         raise ConfigError(f"{where}: plant.friction_step_time_s: {step_s:g} s is not before "
                           f"the end of the run (duration_s {run.duration_s:g} s): the step "
                           "would never happen")
+    latency_s = getattr(plant, "latency_s", 0.0)
+    if latency_s >= run.duration_s:
+        raise ConfigError(f"{where}: plant.latency_s: {latency_s:g} s is not shorter than the "
+                          f"run (duration_s {run.duration_s:g} s): the controller would only "
+                          "ever see the initial state")
     if run.duration_s < nmpc.sample_time_s:
         raise ConfigError(f"{where}: duration_s: {run.duration_s:g} s is shorter than one "
                           f"controller sample (nmpc.sample_time_s {nmpc.sample_time_s:g} s): "

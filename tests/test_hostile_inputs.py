@@ -305,3 +305,18 @@ def test_replay_without_states_says_so(tmp_path, capsys):
     (run / "states.npz").unlink()
     assert cli.main(["replay", str(run), "--record", str(tmp_path / "r.rrd")]) == 0
     assert "no states.npz: box car" in capsys.readouterr().out
+
+
+def test_a_latency_as_long_as_the_run_is_refused():
+    data = read_scenario_file(DATA / "short-drift.toml")
+    data = {**data, "duration_s": 0.5, "plant": {**data["plant"], "latency_s": 1.0}}
+    with pytest.raises(ConfigError, match="plant.latency_s: 1 s is not shorter than the run"):
+        scenario_from_dict(data, "x.toml")
+
+
+@pytest.mark.parametrize("argv", [["run", "paper-drift", "--out", ""],
+                                  ["replay", ""], ["matrix", "--out", ""]])
+def test_an_empty_path_is_not_the_current_folder(capsys, argv):
+    with pytest.raises(SystemExit) as exc:
+        cli.main(argv)
+    assert exc.value.code == 2 and "empty path" in capsys.readouterr().err

@@ -72,6 +72,13 @@ def _check_writable(path: Path, option: str) -> None:
                           f"({exc.strerror or exc})") from None
 
 
+def path(text: str) -> Path:
+    """argparse type: a non-empty path (Path("") would silently mean the current folder)."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("empty path")
+    return Path(text)
+
+
 def output_folder(path: Path, option: str = "--out") -> Path:
     """A folder to write into: it may exist (as a folder) or not yet; writable."""
     if path.exists() and not path.is_dir():

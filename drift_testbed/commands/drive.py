@@ -15,6 +15,7 @@ from pathlib import Path
 from controller.errors import ConfigError
 from drift_testbed import scenario as scenario_mod
 from drift_testbed.commands.args import integer, number, output_folder
+from drift_testbed.commands.args import path as args_path
 from drift_testbed.progress import Progress
 from drift_testbed.scenario import MAX_DURATION_S
 
@@ -42,7 +43,7 @@ def register(sub) -> None:
     p.add_argument("--priority", choices=("realtime", "normal"), default="realtime",
                    help="realtime (default): the loop thread asks for SCHED_FIFO while paced, "
                         "and runs normally where that is refused")
-    p.add_argument("--out", type=Path, default=None,
+    p.add_argument("--out", type=args_path, default=None,
                    help="output folder (default: runs/drive-<scenario>)")
     p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
                    help="override a base-scenario field (repeatable)")

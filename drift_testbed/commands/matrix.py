@@ -5,10 +5,10 @@ run's files under DIR/<scenario>/<plant>/."""
 from __future__ import annotations
 
 import sys
-from pathlib import Path
 
 from controller.errors import ConfigError
 from drift_testbed.commands.args import integer, output_folder
+from drift_testbed.commands.args import path as args_path
 from drift_testbed.progress import Progress
 
 
@@ -23,7 +23,7 @@ def register(sub) -> None:
                         "that only some plants have)")
     p.add_argument("--workers", type=integer(1, 256), default=2, metavar="N",
                    help="local worker processes (default 2)")
-    p.add_argument("--out", type=Path, required=True, help="output folder")
+    p.add_argument("--out", type=args_path, required=True, help="output folder")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.set_defaults(func=main)
 

@@ -9,6 +9,7 @@ from controller.errors import ConfigError
 from controller.phase_plane import phase_portrait
 from controller.vehicle import VehicleParams
 from drift_testbed.commands.args import number, output_file
+from drift_testbed.commands.args import path as args_path
 from drift_testbed.scenario import MAX_DURATION_S, MAX_SPEED_MPS, STEER_WHEEL_LOCK_RAD
 
 FIGURE_SUFFIXES = (".png", ".pdf", ".svg")
@@ -22,13 +23,13 @@ def register(sub) -> None:
                    help="steering-wheel angle delta_w [rad], within the 3 pi lock")
     p.add_argument("--throttle", type=number(-100.0, 100.0, "%"),
                    help="throttle tau [%%], in [-100, 100]")
-    p.add_argument("--from", dest="run_dir", type=Path, default=None,
+    p.add_argument("--from", dest="run_dir", type=args_path, default=None,
                    help="take V, delta_w, tau and the state from a finished run's timeseries.csv")
     p.add_argument("--at", type=number(0.0, MAX_DURATION_S, "s"), default=None,
                    help="time in that run [s]")
     p.add_argument("--lambda", dest="lam", type=number(0.0, 1.0), default=0.9,
                    help="activation sensitivity for the lambda r_ss,max line, in [0, 1]")
-    p.add_argument("--out", type=Path, required=True,
+    p.add_argument("--out", type=args_path, required=True,
                    help="figure to write (.png, .pdf, .svg), or a folder: FOLDER/phase_plane.png")
     p.set_defaults(func=main)
 

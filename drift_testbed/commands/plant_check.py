@@ -6,10 +6,10 @@ from __future__ import annotations
 import json
 import math
 import sys
-from pathlib import Path
 
 from controller.errors import ConfigError
 from drift_testbed.commands.args import output_folder
+from drift_testbed.commands.args import path as args_path
 
 
 def register(subparsers) -> None:
@@ -28,7 +28,7 @@ def register(subparsers) -> None:
                         " each in 2-80 m/s; 20 m/s is always measured: the peaks come from "
                         "it)")
     p.add_argument("--json", action="store_true", help="print the JSON report")
-    p.add_argument("--out", type=Path, default=None,
+    p.add_argument("--out", type=args_path, default=None,
                    help="folder for plant_check.json and tyre_curves.png")
     p.set_defaults(func=run)
 

@@ -19,6 +19,7 @@ from pathlib import Path
 
 from drift_testbed import scenario as scenario_mod
 from drift_testbed.commands.args import integer, output_folder, report_lost_runs
+from drift_testbed.commands.args import path as args_path
 from drift_testbed.progress import Progress
 from drift_testbed.scenario import MAX_SEED
 
@@ -39,7 +40,7 @@ def register(sub) -> None:
                    help=f"number of simulated drivers (default 100, at most {MAX_DRIVERS})")
     p.add_argument("--seed", type=integer(0, MAX_SEED), default=0, metavar="S",
                    help="population seed (default 0): driver i draws from (S, i)")
-    p.add_argument("--out", type=Path, default=None,
+    p.add_argument("--out", type=args_path, default=None,
                    help="output folder (default: runs/population-<scenario>)")
     p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
                    help="override a scenario field for every run (repeatable)")

@@ -2,16 +2,15 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 from drift_testbed.commands.args import integer, output_file
+from drift_testbed.commands.args import path as args_path
 
 
 def register(sub) -> None:
     p = sub.add_parser("replay", help="build a Rerun recording (.rrd) from a finished run folder")
-    p.add_argument("run_dir", type=Path, metavar="DIR",
+    p.add_argument("run_dir", type=args_path, metavar="DIR",
                    help="folder written by `drift-testbed run` (timeseries.csv, states.npz)")
-    p.add_argument("--record", type=Path, default=None, metavar="FILE.rrd",
+    p.add_argument("--record", type=args_path, default=None, metavar="FILE.rrd",
                    help="recording to write (default: DIR/recording.rrd)")
     p.add_argument("--scene-every", type=integer(1, 1000), default=None, metavar="N",
                    help="log the 3D scene every N-th controller sample (default 4)")
@@ -29,9 +28,11 @@ def main(args) -> int:
     from drift_testbed.viz.rerun.replay import replay
 
     # a broken or foreign folder is refused here, in one line, before a recording is opened
-    # the car's state and pose: what every recording draws (empty or NaN is a broken file)
-    pose = ("speed_mps", "sideslip_rad", "yaw_rate_radps", "x_m", "y_m", "heading_rad")
-    read_timeseries(args.run_dir, "replay", required=("time_s", *pose), finite=pose)
+    # the car's state (and its pose where the file has one): what every recording draws,
+    # so an empty, NaN or absurd cell there is a broken file
+    state = ("speed_mps", "sideslip_rad", "yaw_rate_radps")
+    read_timeseries(args.run_dir, "replay", required=("time_s", *state),
+                    finite=(*state, "x_m", "y_m", "heading_rad"))
     read_metrics(args.run_dir, "replay")
     read_states(args.run_dir, "replay")
     if (args.run_dir / "plant.json").exists():

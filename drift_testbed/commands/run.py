@@ -8,13 +8,14 @@ from pathlib import Path
 from controller.errors import ConfigError
 from drift_testbed import scenario as scenario_mod
 from drift_testbed.commands.args import output_file, output_folder
+from drift_testbed.commands.args import path as args_path
 from drift_testbed.progress import Progress
 
 
 def register(sub) -> None:
     p = sub.add_parser("run", help="run a scenario (built-in name or .toml path)")
     p.add_argument("scenario", metavar="SCENARIO")
-    p.add_argument("--out", type=Path, default=None,
+    p.add_argument("--out", type=args_path, default=None,
                    help="output folder (default: runs/<scenario>)")
     p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
                    help="override a scenario field, e.g. nmpc.horizon_steps=80 (repeatable)")
@@ -24,7 +25,7 @@ def register(sub) -> None:
     p.add_argument("--controller", default=None, metavar="NAME",
                    help="use another registered controller (drift-testbed list --controllers)")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
-    p.add_argument("--record", type=Path, default=None, metavar="FILE.rrd",
+    p.add_argument("--record", type=args_path, default=None, metavar="FILE.rrd",
                    help="write a Rerun recording (headless); convergence runs write one "
                         "file per initial state, FILE-<n>.rrd")
     p.add_argument("--spawn", action="store_true", help="open a Rerun viewer and stream to it")

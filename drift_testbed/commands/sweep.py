@@ -15,6 +15,7 @@ from pathlib import Path
 
 from drift_testbed import scenario as scenario_mod
 from drift_testbed.commands.args import integer, output_folder, report_lost_runs
+from drift_testbed.commands.args import path as args_path
 from drift_testbed.plants import perturbations
 from drift_testbed.progress import Progress
 from drift_testbed.scenario import MAX_SEED
@@ -44,7 +45,7 @@ def register(sub) -> None:
                    help="override a scenario field for every run (repeatable)")
     p.add_argument("--plant", default=None, metavar="NAME",
                    help="run the scenario on another registered plant (as `run --plant`)")
-    p.add_argument("--out", type=Path, default=None,
+    p.add_argument("--out", type=args_path, default=None,
                    help="output folder (default: runs/sweep-<scenario>)")
     p.add_argument("--workers", type=integer(1, MAX_WORKERS), default=None, metavar="N",
                    help="local worker processes (default: all cores)")

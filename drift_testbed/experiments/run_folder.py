@@ -34,7 +34,8 @@ def check_run_folder(run_dir: Path, command: str) -> Path:
 def read_timeseries(run_dir: Path, command: str, required: tuple[str, ...] = ("time_s",),
                     finite: tuple[str, ...] = ()) -> dict[str, np.ndarray]:
     """timeseries.csv as {column: float array}; empty cells are NaN. `required` columns
-    must exist, `finite` ones hold finite numbers within MAX_ABS_VALUE in every row."""
+    must exist; `finite` ones, where the file has them, hold finite numbers within
+    MAX_ABS_VALUE in every row."""
     path = check_run_folder(run_dir, command) / "timeseries.csv"
     if not path.is_file():
         raise ConfigError(f"{command}: {path} not found (is {run_dir} a finished run folder?)")
@@ -75,7 +76,7 @@ def read_timeseries(run_dir: Path, command: str, required: tuple[str, ...] = ("t
     t = values[:, header.index("time_s")]
     if not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0):
         raise ConfigError(f"{command}: {path}: time_s must be finite and increasing")
-    for c in finite:
+    for c in (c for c in finite if c in header):
         col = values[:, header.index(c)]
         bad = np.flatnonzero(~(np.abs(col) <= MAX_ABS_VALUE))
         if bad.size:
