@@ -320,3 +320,11 @@ def test_an_empty_path_is_not_the_current_folder(capsys, argv):
     with pytest.raises(SystemExit) as exc:
         cli.main(argv)
     assert exc.value.code == 2 and "empty path" in capsys.readouterr().err
+
+
+def test_a_convergence_reference_without_equilibrium_names_the_fields(tmp_path, capsys):
+    rc = cli.main(["run", "nominal-convergence", "--out", str(tmp_path), "--quiet",
+                   "--set", "convergence.sideslip_ref_rad=1.5"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "nominal-convergence.toml: convergence.speed_ref_mps / " \
+                       "sideslip_ref_rad: no equilibrium at V = 20.0 m/s, beta = 1.5 rad" in err

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from controller.equilibrium import drift_equilibrium
+from controller.errors import ConfigError
 from controller.nmpc import RtiNmpc
 from drift_testbed.controllers.fixed_reference import FixedReferenceNmpc
 from drift_testbed.experiments.metrics import nmpc_summary
@@ -89,7 +90,11 @@ def run_convergence(scenario: Scenario, runs: list, progress=None,
     """Run every initial state, appending to `runs` (kept if interrupted); return metrics.
     observer_factory(index, name) gives each run its own observer (or None)."""
     conv = scenario.convergence
-    eq = drift_equilibrium(conv.speed_ref_mps, conv.sideslip_ref_rad, scenario.vehicle)
+    try:
+        eq = drift_equilibrium(conv.speed_ref_mps, conv.sideslip_ref_rad, scenario.vehicle)
+    except ConfigError as exc:
+        raise ConfigError(f"{scenario.source}: convergence.speed_ref_mps / sideslip_ref_rad: "
+                          f"{exc} (for this [vehicle])") from None
     nmpc = RtiNmpc(scenario.nmpc, scenario.vehicle)
     t0 = time.perf_counter()
     for i, (name, x0) in enumerate(zip(conv.initial_state_names, conv.initial_states,
