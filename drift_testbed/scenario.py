@@ -161,10 +161,10 @@ class DriverTable:
                 "wheel's lock, paper Sec. IV)")
 
     def steer(self, t: float) -> float:
-        return _table_value(t, self.steer_time_s, self.steer_wheel_rad, self.interpolation)
+        return table_value(t, self.steer_time_s, self.steer_wheel_rad, self.interpolation)
 
     def throttle(self, t: float) -> float:
-        return _table_value(t, self.throttle_time_s, self.throttle_pct, self.interpolation)
+        return table_value(t, self.throttle_time_s, self.throttle_pct, self.interpolation)
 
 
 # A "hold" point counts from its own time on; times written to 1 us (a recording's
@@ -173,7 +173,7 @@ class DriverTable:
 HOLD_TIME_TOLERANCE_S = 1e-7
 
 
-def _table_value(t: float, times, values, interpolation: str) -> float:
+def table_value(t: float, times, values, interpolation: str) -> float:
     if interpolation == "hold":
         i = int(np.searchsorted(times, t + HOLD_TIME_TOLERANCE_S, side="right")) - 1
         return float(values[max(i, 0)])

@@ -328,3 +328,87 @@ def test_a_convergence_reference_without_equilibrium_names_the_fields(tmp_path, 
     err = capsys.readouterr().err
     assert rc == 2 and "nominal-convergence.toml: convergence.speed_ref_mps / " \
                        "sideslip_ref_rad: no equilibrium at V = 20.0 m/s, beta = 1.5 rad" in err
+
+
+# --- second pass: sweeps, interruption, drives --------------------------------------------
+
+def test_sweep_run_ids_depend_on_the_plant():
+    # resuming a sweep with another --plant once reused the other plant's runs
+    from drift_testbed.sweep.plan import plan_runs
+
+    text = (DATA / "short-drift.toml").read_text()
+    ids = {name: [p.run_id for p in plan_runs(text, get_plant_spec(name),
+                                               [Vary("friction", "grid", values=(0.8, 1.0))],
+                                               [], None, None, 0)]
+           for name in ("mujoco", "single-track")}
+    assert not set(ids["mujoco"]) & set(ids["single-track"])
+
+
+def _sleep_forever(_):
+    import time
+
+    time.sleep(600)
+
+
+def test_interrupted_pool_stops_workers_that_missed_the_signal(monkeypatch):
+    # kill -INT / timeout -s INT reach this process only: waiting for the workers hung
+    import concurrent.futures as cf
+    import multiprocessing as mp
+    import time
+
+    import drift_testbed.sweep.execute as execute
+
+    monkeypatch.setattr(execute, "WORKER_STOP_S", 0.5)
+    ex = cf.ProcessPoolExecutor(max_workers=1, mp_context=mp.get_context("spawn"))
+    fut = ex.submit(_sleep_forever, None)
+    while not fut.running():
+        time.sleep(0.05)
+    procs = list(ex._processes.values())
+    t0 = time.monotonic()
+    execute._stop_workers(ex)
+    assert time.monotonic() - t0 < 10 and all(p.exitcode is not None for p in procs)
+
+
+def test_a_slow_paced_drive_stops_at_ctrl_c_within_a_slice():
+    from drift_testbed.drivers.live import SLEEP_SLICE_S, Pacer, PacingSettings
+    from drift_testbed.sim.interrupt import SigintFlag
+
+    class Clock:
+        now = 0.0
+
+        def __call__(self):
+            return self.now
+
+        def sleep(self, dt):
+            self.slept.append(dt)
+            self.now += dt
+
+    clock = Clock()
+    clock.slept = []
+    pacer = Pacer(0.01, PacingSettings(realtime_factor=1e-6, priority="normal"),
+                  clock=clock, sleep=clock.sleep)
+    with SigintFlag() as flag:
+        pacer.wait(0)
+        clock.sleep(0.0)
+        flag.requested = True  # Ctrl-C during the 10 000 s wait for sample 1
+        pacer.wait(1)
+    assert max(clock.slept) <= SLEEP_SLICE_S and clock.now < 1.0
+
+
+def test_drive_scripts_take_a_bom_and_refuse_a_header_in_the_middle(tmp_path):
+    from drift_testbed.drivers.live import read_script
+
+    bom = tmp_path / "bom.txt"
+    bom.write_bytes("\ufeff0 0 20\n1 1 30\n".encode())
+    assert read_script(bom).throttle_pct == (20.0, 30.0)
+    mid = tmp_path / "mid.txt"
+    mid.write_text("0 0 20\ntime_s steer_wheel_rad throttle_pct\n1 1 30\n")
+    with pytest.raises(ConfigError, match="mid.txt:2: the header row may only be the first"):
+        read_script(mid)
+
+
+def test_a_driver_model_field_given_twice_is_refused():
+    from drift_testbed.commands.population import driver_model
+
+    with pytest.raises(ConfigError, match="lift_probability: given more than once"):
+        driver_model(["lift_probability=0.1", "lift_probability=0.3"])

@@ -70,6 +70,8 @@ def driver_model(assignments: list[str]):
         if len(keys) != 1:
             raise ConfigError(f"--driver-model {text!r}: expected FIELD=VALUE (fields: "
                               f"{', '.join(f.name for f in dataclasses.fields(DriverModel))})")
+        if keys[0] in values:
+            raise ConfigError(f"--driver-model {keys[0]}: given more than once")
         values[keys[0]] = value
     return build(DriverModel, values, "--driver-model", sep=" ")
 
@@ -103,7 +105,8 @@ def main(args) -> int:
         print(f"  {arm:10s} success {s[f'{arm}_successes']}/{s['drivers_finished']} = {text}")
         for reason, count in s["failure_modes"][arm].items():
             print(f"      {count:4d} x {reason}")
-    print(f"wrote {out}/summary.json, results.csv, drivers.csv, plots and runs/<id>/")
+    plots = "" if args.no_plots else " plots and"
+    print(f"wrote {out}/summary.json, results.csv, drivers.csv,{plots} runs/<id>/")
     if report_lost_runs("population", res.lost):
         return 1
     if res.rows and s["errored_runs"] == 2 * len(res.rows):

@@ -31,6 +31,7 @@ from drift_testbed.config import read_text_file
 from drift_testbed.controllers.api import DriverInput
 from drift_testbed.drivers.scripted import Driver
 from drift_testbed.scenario import MAX_TABLE_POINTS, STEER_WHEEL_LOCK_RAD
+from drift_testbed.sim.interrupt import interrupt_requested
 from drift_testbed.sim.loop import EndRun
 from drift_testbed.stats import timing_summary
 
@@ -86,6 +87,9 @@ class PacingSettings:
         require_range(self, "resync_after_ms", 1.0, 60_000.0, unit="ms")
 
 
+SLEEP_SLICE_S = 0.1
+
+
 class Pacer:
     """Waits until the wall clock reaches each sample's time and counts what went wrong:
 
@@ -126,8 +130,7 @@ class Pacer:
             self._t0 = now
         target = self._t0 + sample_index * self.period_s
         if self.paced and target > now:
-            self.sleep(target - now)
-            now = self.clock()
+            now = self._sleep_until(target, now)
         lateness = max(0.0, now - target) if self.paced else 0.0
         self.lateness_s.append(lateness)
         if lateness > 1e-3 * self.settings.late_threshold_ms:
@@ -136,6 +139,15 @@ class Pacer:
             self._t0 += lateness
             self.resyncs += 1
         self._start = now
+
+    def _sleep_until(self, target: float, now: float) -> float:
+        """Sleep to `target` in slices of at most SLEEP_SLICE_S, so that Ctrl-C (a flag
+        the loop polls, sim.interrupt) ends a slow-paced drive within a slice instead of
+        after the whole wait (a sample at 0.001 x waits 10 s). Returns the clock."""
+        while target > now and not interrupt_requested():
+            self.sleep(min(target - now, SLEEP_SLICE_S))
+            now = self.clock()
+        return now
 
     def _end_of_previous(self, now: float) -> None:
         if self._start is not None:
@@ -269,18 +281,22 @@ class InputScript:
 
 def read_script(path: Path) -> InputScript:
     """Parse a script file; every problem is one ConfigError line naming file and row."""
-    text = read_text_file(Path(path), "input script")
+    # a byte-order mark (many editors write one) is not part of the first row
+    text = read_text_file(Path(path), "input script").removeprefix("\ufeff")
     times, steers, pedals = [], [], []
-    header_seen = False
+    first = True
     for lineno, raw in enumerate(text.splitlines(), start=1):
         line = raw.split("#", 1)[0].strip()
         if not line:
             continue
         where = f"{path}:{lineno}"
         cells = [c.strip() for c in line.replace(",", " ").split()]
-        if not header_seen and cells == list(SCRIPT_COLUMNS):
-            header_seen = True
+        if cells == list(SCRIPT_COLUMNS):
+            if not first:
+                raise ConfigError(f"{where}: the header row may only be the first row")
+            first = False
             continue
+        first = False
         if len(cells) != 3:
             raise ConfigError(f"{where}: expected 3 columns ({', '.join(SCRIPT_COLUMNS)}), got "
                               f"{len(cells)}")
@@ -316,11 +332,15 @@ class ScriptInput(InputSource):
 
     def __init__(self, script: InputScript):
         self.script = script
+        # arrays once: np.interp on the tuples converted them at every sample, which made
+        # each sample's work grow with the script's length (11 ms at 75 000 rows)
+        self._t = np.asarray(script.time_s, dtype=float)
+        self._steer = np.asarray(script.steer_wheel_rad, dtype=float)
+        self._pedal = np.asarray(script.throttle_pct, dtype=float)
 
     def read(self, time_s: float) -> tuple[float, float]:
-        s = self.script
-        return (float(np.interp(time_s, s.time_s, s.steer_wheel_rad)),
-                float(np.interp(time_s, s.time_s, s.throttle_pct)))
+        return (float(np.interp(time_s, self._t, self._steer)),
+                float(np.interp(time_s, self._t, self._pedal)))
 
 
 # --- keyboard -------------------------------------------------------------------------------

@@ -7,6 +7,7 @@ import abc
 import numpy as np
 
 from drift_testbed.controllers.api import DriverInput
+from drift_testbed.scenario import table_value
 
 
 class Driver(abc.ABC):
@@ -26,17 +27,23 @@ class ScriptedDriver(Driver):
     def __init__(self, table, sample_time_s: float):
         self.table = table
         self.half = sample_time_s / 2
+        # arrays once (np.interp converts tuples at every call: work growing with the
+        # table's length, up to 100 000 points)
+        self._steer = (np.asarray(table.steer_time_s, float),
+                       np.asarray(table.steer_wheel_rad, float))
+        self._pedal = (np.asarray(table.throttle_time_s, float),
+                       np.asarray(table.throttle_pct, float))
 
     def sample(self, time_s: float) -> DriverInput:
         tb = self.table
         if tb.interpolation == "hold":
-            steer, throttle = tb.steer(time_s), tb.throttle(time_s)
+            steer = table_value(time_s, *self._steer, "hold")
+            throttle = table_value(time_s, *self._pedal, "hold")
             return DriverInput(steer_wheel_rad=steer, throttle_pct=throttle,
                                held_steer_wheel_rad=steer, held_throttle_pct=throttle)
+        ahead = time_s + self.half
         return DriverInput(
-            steer_wheel_rad=float(np.interp(time_s, tb.steer_time_s, tb.steer_wheel_rad)),
-            throttle_pct=float(np.interp(time_s, tb.throttle_time_s, tb.throttle_pct)),
-            held_steer_wheel_rad=float(np.interp(time_s + self.half, tb.steer_time_s,
-                                                 tb.steer_wheel_rad)),
-            held_throttle_pct=float(np.interp(time_s + self.half, tb.throttle_time_s,
-                                              tb.throttle_pct)))
+            steer_wheel_rad=float(np.interp(time_s, *self._steer)),
+            throttle_pct=float(np.interp(time_s, *self._pedal)),
+            held_steer_wheel_rad=float(np.interp(ahead, *self._steer)),
+            held_throttle_pct=float(np.interp(ahead, *self._pedal)))

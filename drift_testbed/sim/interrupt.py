@@ -12,6 +12,16 @@ from __future__ import annotations
 import signal
 import threading
 
+# the flags of the loops running now: code that waits outside a loop's sample (the
+# real-time pacer's sleep) asks interrupt_requested(), as its sleep is not cut short by
+# a handler that only sets a flag
+_ACTIVE: list[SigintFlag] = []
+
+
+def interrupt_requested() -> bool:
+    """Whether Ctrl-C was pressed during a running loop (see SigintFlag)."""
+    return any(flag.requested for flag in _ACTIVE)
+
 
 class SigintFlag:
     def __init__(self):
@@ -25,9 +35,12 @@ class SigintFlag:
         if (threading.current_thread() is threading.main_thread()
                 and signal.getsignal(signal.SIGINT) is signal.default_int_handler):
             self._previous = signal.signal(signal.SIGINT, self._handle)
+        _ACTIVE.append(self)
         return self
 
     def __exit__(self, *exc) -> None:
+        if self in _ACTIVE:
+            _ACTIVE.remove(self)
         if self._previous is not None:
             signal.signal(signal.SIGINT, self._previous)
             self._previous = None

@@ -11,6 +11,7 @@ from __future__ import annotations
 import sys
 import tempfile
 import threading
+import time
 from pathlib import Path
 
 from controller.errors import ConfigError
@@ -120,13 +121,39 @@ def local_results(tasks: list[dict], workers: int):
     # same situation as on Dask workers.
     ex = cf.ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"))
     futures = [ex.submit(execute_run, t) for t in tasks]
+    done = False
     try:
         for fut in cf.as_completed(futures):
             yield _result_or_failure(fut, tasks, futures)
+        done = True
     finally:
-        # On Ctrl-C the workers got SIGINT too (same process group) and return their
-        # run as interrupted within a step, so waiting for them is short.
-        ex.shutdown(wait=True, cancel_futures=True)
+        if done:
+            ex.shutdown(wait=True)
+        else:
+            _stop_workers(ex)
+
+
+def _stop_workers(ex) -> None:
+    """An interrupted sweep: a terminal's Ctrl-C reached the workers too (same process
+    group) and they end their run within a step; a SIGINT sent to this process alone
+    (kill -INT, timeout -s INT) did not, and waiting for them would hang. So wait
+    WORKER_STOP_S, then terminate what is left (their unfinished runs were not kept
+    anyway: a resumed sweep recomputes them)."""
+    processes = list(getattr(ex, "_processes", {}).values())  # CPython's pool internals
+    ex.shutdown(wait=False, cancel_futures=True)
+    deadline = time.monotonic() + WORKER_STOP_S
+    for proc in processes:
+        proc.join(max(0.0, deadline - time.monotonic()))
+    for proc in processes:
+        if proc.exitcode is None:
+            proc.terminate()
+    # exitcode polls: join() can return early once the pool has closed its sentinels
+    end = time.monotonic() + 5.0
+    while any(proc.exitcode is None for proc in processes) and time.monotonic() < end:
+        time.sleep(0.05)
+
+
+WORKER_STOP_S = 5.0
 
 
 def _result_or_failure(fut, tasks, futures) -> dict:

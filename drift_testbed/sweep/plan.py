@@ -126,10 +126,11 @@ def code_fingerprint() -> str:
     return h.hexdigest()[:12]
 
 
-def _run_id(index: int, scenario_text: str, overrides: Iterable[str]) -> str:
+def _run_id(index: int, scenario_text: str, overrides: Iterable[str], plant: str) -> str:
     # The id hashes what determines the run, so resuming into a DIR whose sweep
-    # (or scenario file, or code) changed recomputes instead of reusing stale results.
-    h = hashlib.sha1(json.dumps([scenario_text, list(overrides),
+    # (or scenario file, plant, or code) changed recomputes instead of reusing stale
+    # results.
+    h = hashlib.sha1(json.dumps([scenario_text, list(overrides), plant,
                                  code_fingerprint()]).encode()).hexdigest()
     return f"{index:04d}-{h[:10]}"
 
@@ -208,7 +209,8 @@ def plan_runs(scenario_text: str, plant_spec, varies: list[Vary],
         for name, value in params.items():
             ov.extend(perturbations.overrides_for(name, value, plant_spec))
         ov.append(f"seed={s}")  # the scenario seed reaches the plant (registry build)
-        plans.append(RunPlan(i, _run_id(i, scenario_text, ov), s, params, tuple(ov)))
+        plans.append(RunPlan(i, _run_id(i, scenario_text, ov, plant_spec.name), s, params,
+                             tuple(ov)))
     return plans
 
 
