@@ -175,7 +175,15 @@ class EquilibriumSolver:
         return Equilibrium(speed, sideslip, r, delta, steer_wheel, throttle, fxr, eig)
 
 
+def in_domain(speed_mps: float, sideslip_rad: float) -> bool:
+    """Whether (V, beta) is a point the solver takes (check_operating_point's test)."""
+    return (math.isfinite(speed_mps) and math.isfinite(sideslip_rad) and speed_mps > 0
+            and abs(sideslip_rad) < math.pi / 2)
+
+
 def check_operating_point(speed_mps: float, sideslip_rad: float) -> None:
+    if in_domain(speed_mps, sideslip_rad):
+        return
     if not (math.isfinite(speed_mps) and math.isfinite(sideslip_rad)):
         raise ConfigError("speed and sideslip must be finite numbers")
     if speed_mps <= 0:

@@ -17,6 +17,7 @@ import math
 
 import numpy as np
 
+from controller.equilibrium import in_domain
 from controller.errors import StateError
 from controller.friction import FrictionEstimator, FrictionEstimatorSettings
 from controller.nmpc import RtiNmpc
@@ -158,7 +159,7 @@ class _EquilibriumCache:
         """The drift equilibrium near the reference, None if there is none; a reference
         outside the model's domain (a spinning car's beta, which the supervisor's ramps
         start from) has none, instead of being a configuration error."""
-        if not (speed_ref > 0 and abs(sideslip_ref) < math.pi / 2):
+        if not in_domain(speed_ref, sideslip_ref):
             self._key = self._eq = None
             return None
         key = (speed_ref, sideslip_ref)

@@ -124,10 +124,8 @@ def drift_metrics(scenario, result, plant_label: str) -> dict:
     span = None
     if activated is not None:
         span = (activated, float(t[ends[0]]) if ends.size else float(t[-1]))
-    # the spin-out is the plant's true state (sim.loop), run folders from before the
-    # true_* columns fall back to the measurement
-    true_v, true_beta = ((rec.column("true_speed_mps"), rec.column("true_sideslip_rad"))
-                         if "true_sideslip_rad" in rec.columns else (v, beta))
+    # the spin-out is judged on the plant's true state, as sim.loop does
+    true_v, true_beta = rec.column("true_speed_mps"), rec.column("true_sideslip_rad")
     moving = true_v > SPIN_MIN_SPEED_MPS
     max_beta = float(np.max(np.abs(true_beta[moving]))) if moving.any() else 0.0
     windows = hold_windows(scenario, span)

@@ -141,14 +141,16 @@ def _stop_workers(ex) -> None:
     anyway: a resumed sweep recomputes them)."""
     processes = list(getattr(ex, "_processes", {}).values())  # CPython's pool internals
     ex.shutdown(wait=False, cancel_futures=True)
-    deadline = time.monotonic() + WORKER_STOP_S
-    for proc in processes:
-        proc.join(max(0.0, deadline - time.monotonic()))
+    _wait_for_exit(processes, WORKER_STOP_S)
     for proc in processes:
         if proc.exitcode is None:
             proc.terminate()
-    # exitcode polls: join() can return early once the pool has closed its sentinels
-    end = time.monotonic() + 5.0
+    _wait_for_exit(processes, 5.0)
+
+
+def _wait_for_exit(processes, seconds: float) -> None:
+    # polls exitcode: join() can return early once the pool has closed its sentinels
+    end = time.monotonic() + seconds
     while any(proc.exitcode is None for proc in processes) and time.monotonic() < end:
         time.sleep(0.05)
 
