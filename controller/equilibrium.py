@@ -161,7 +161,10 @@ class EquilibriumSolver:
             return np.array(r).ravel(), np.array(j)
 
         sol = root(fun, z0, jac=True, method="hybr")
-        if sol.success and np.max(np.abs(sol.fun)) <= _RESIDUAL_TOL:
+        # the residual decides, not sol.success: at a root with zero components (straight
+        # driving: r = delta = F_xr = 0) hybr can stop on its relative step tolerance
+        # ("xtol too small") with the residual at 1e-323
+        if np.all(np.isfinite(sol.x)) and np.max(np.abs(sol.fun)) <= _RESIDUAL_TOL:
             return sol.x
         return None
 

@@ -27,7 +27,7 @@ import dataclasses
 import casadi as ca
 import numpy as np
 
-from controller.model import NU, NX, slip_angles
+from controller.model import NU, NX, front_lateral_force, rear_axle_load_n, slip_angles
 from controller.ocp import ND, NP, interval_step_function
 from controller.tyre import (
     friction_circle_lateral_capacity,
@@ -138,9 +138,11 @@ def saturation(xi, mu, vp: VehicleParams):
     velocity-form state xi with axle frictions mu: 1 where Fiala's force saturates."""
     speed, sideslip, yaw_rate, steer_wheel, throttle = (xi[i] for i in range(NX))
     fxr = vp.motor.rear_force_n(throttle, speed)
-    alpha_f, tan_r = slip_angles(speed, sideslip, yaw_rate, vp.steering_ratio * steer_wheel, vp)
+    delta = vp.steering_ratio * steer_wheel
+    alpha_f, tan_r = slip_angles(speed, sideslip, yaw_rate, delta, vp)
     tan_f = ca.tan(alpha_f)
-    mu_fzr = mu[1] * vp.static_rear_axle_load_n
+    fzr = rear_axle_load_n(front_lateral_force(alpha_f, mu[0], vp), delta, fxr, mu[1], vp)
+    mu_fzr = mu[1] * fzr
     rear_max = friction_circle_lateral_capacity(saturate_longitudinal_force(fxr, mu_fzr),
                                                 mu_fzr)
     sat_f = saturation_slip_tangent(vp.front_cornering_stiffness_npr,

@@ -48,17 +48,55 @@ def tyre_forces(speed, sideslip, yaw_rate, road_wheel_angle, rear_force_demand, 
 
     mu: (mu_front, mu_rear), numbers or symbols (an estimate of each axle's friction,
     controller.friction); None: the vehicle's friction_coefficient on both axles.
+    The rear axle's load includes the longitudinal load transfer (rear_axle_load_n).
     """
     mu_f, mu_r = (vp.friction_coefficient,) * 2 if mu is None else (mu[0], mu[1])
     alpha_f, tan_alpha_r = slip_angles(speed, sideslip, yaw_rate, road_wheel_angle, vp)
-    mu_fzf = mu_f * vp.static_front_axle_load_n
-    mu_fzr = mu_r * vp.static_rear_axle_load_n
+    fyf = front_lateral_force(alpha_f, mu_f, vp)
+    mu_fzr = mu_r * rear_axle_load_n(fyf, road_wheel_angle, rear_force_demand, mu_r, vp)
     fxr = saturate_longitudinal_force(rear_force_demand, mu_fzr)
-    sliding = (vp.sliding_friction_ratio, vp.sliding_slip_width)
-    fyf = fiala_lateral_force(ca.tan(alpha_f), vp.front_cornering_stiffness_npr, mu_fzf, *sliding)
     fyr_max = friction_circle_lateral_capacity(fxr, mu_fzr)
-    fyr = fiala_lateral_force(tan_alpha_r, vp.rear_cornering_stiffness_npr, fyr_max, *sliding)
+    fyr = fiala_lateral_force(tan_alpha_r, vp.rear_cornering_stiffness_npr, fyr_max,
+                              vp.sliding_friction_ratio, vp.sliding_slip_width)
     return fyf, fyr, fxr, alpha_f, ca.atan(tan_alpha_r)
+
+
+def front_lateral_force(alpha_f, mu_front, vp: VehicleParams):
+    """F_yf of eq. (2) at the front's static load."""
+    return fiala_lateral_force(ca.tan(alpha_f), vp.front_cornering_stiffness_npr,
+                               mu_front * vp.static_front_axle_load_n,
+                               vp.sliding_friction_ratio, vp.sliding_slip_width)
+
+
+# Not in the paper (static loads, eq. (3)). In a drift the body-x force m a_x = F_xr -
+# F_yf sin(delta) is large (the forward part of the centripetal acceleration, V r
+# sin|beta|, about 3 m/s^2, plus the throttle's), and it moves h / L of itself onto the
+# rear axle: +1.5 kN of 9.3 on the CommonRoad car at 75 % throttle. With static loads the
+# model's rear friction circle sqrt((mu F_zr)^2 - F_xr^2) loses side force to throttle
+# about twice as fast as the car's does (4.0-4.9 kN predicted against 6.2-7.5 kN
+# measured), so the plans lift and re-apply in a 1.8 s throttle cycle. Only the rear
+# gets the transfer: the front keeps its static load. Taking it from the front as well
+# (load conserved) puts every drift equilibrium of the Table I car at or beyond the
+# front's saturation slip (alpha_f 0.200 against 0.195 rad at 17.2 m/s, -0.30 rad),
+# where steering has no authority in the model, and the NMPC cycles the throttle by
+# +/- 20 % even on its own model; the front's real loss is a slowly varying yaw moment
+# (about 1 rad/s^2, inside the observer's 2 rad/s^2 bound) that the disturbance
+# observer carries. README "Choices".
+# The transfer is computed from the rear force saturated at the static load (one
+# fixed-point pass; the loop F_zr -> F_xr -> F_zr is thereby broken smoothly) and bounded
+# to +/- MAX_LOAD_TRANSFER_FRACTION of the static rear load.
+MAX_LOAD_TRANSFER_FRACTION = 0.8
+
+
+def rear_axle_load_n(front_lateral_force_n, road_wheel_angle, rear_force_demand, mu_rear,
+                     vp: VehicleParams):
+    """F_zr = static load + h / L (F_xr - F_yf sin delta), bounded (comment above)."""
+    fzr0 = vp.static_rear_axle_load_n
+    fxr = saturate_longitudinal_force(rear_force_demand, mu_rear * fzr0)
+    transfer = vp.cog_height_m / vp.wheelbase_m * (
+        fxr - front_lateral_force_n * ca.sin(road_wheel_angle))
+    bound = MAX_LOAD_TRANSFER_FRACTION * fzr0
+    return fzr0 + ca.fmax(-bound, ca.fmin(bound, transfer))
 
 
 def slip_angles(speed, sideslip, yaw_rate, road_wheel_angle, vp: VehicleParams):

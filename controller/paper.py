@@ -3,8 +3,9 @@
 `PAPER_SETTINGS` maps a scenario section to the field values that turn the defaults
 (the configuration that transfers across plants, README "Choices") back into the
 controller of Sec. III: no disturbance observer, no friction adaptation, no soft limits
-beyond the paper's cost, the paper's throttle-rate weight and flat Fiala tyre (eq. (2);
-on the single-track plant, whose car is the controller's model, the plant's tyre too),
+beyond the paper's cost, the paper's throttle-rate weight, static axle loads and flat
+Fiala tyre (eq. (2); on the single-track plant, whose car is the controller's model, the
+plant's tyre and loads too),
 beta_ref stepping with delta_d, and the steering-rate bound
 and weight the paper-structure tuning used (4 pi rad/s, numerator 150; the deviations
 from the paper's printed numbers that the nominal-convergence experiment needs are kept,
@@ -26,7 +27,7 @@ PAPER_SETTINGS: dict[str, dict[str, object]] = {
         "weight_sideslip_rate": 0.0,
         "weight_throttle_rate": 1e3,
     },
-    "vehicle": {"sliding_friction_ratio": 1.0},
+    "vehicle": {"sliding_friction_ratio": 1.0, "cog_height_m": 0.0},
     "supervisor": {"sideslip_ref_rate_radps": 0.0},
     "estimator": {"friction_adaptation": False},
 }

@@ -98,6 +98,7 @@ class VehicleParams:
     | gravity_mps2 | m/s^2 | g |
     | sliding_friction_ratio | - | F_y far beyond the peak / F_y,max (1: eq. (2), no fall) |
     | sliding_slip_width | - | tan(alpha) beyond the peak over which F_y falls |
+    | cog_height_m | m | CoG height h: the rear axle's load transfer (0: static loads, eq. 3) |
     """
 
     mass_kg: float = 1937.0
@@ -120,6 +121,13 @@ class VehicleParams:
     # instead of 0.018 (README "What each addition does").
     sliding_friction_ratio: float = 0.85
     sliding_slip_width: float = 0.2
+    # Not in the paper (its model has static axle loads; 0.0 gives them back). The rear
+    # axle's load grows by h / L of the body-x force (controller.model.rear_axle_load_n).
+    # 0.5 m is the car's CoG height (an EV with a floor battery; the plants' cars have
+    # 0.5 m, docs/plants/); it is a property of the car, not a tuning knob: on the
+    # CommonRoad car h = 0.3 / 0.5 / 0.7 in the model give a paper-drift hold of 0.054 /
+    # 0.046 / 0.057 rad, the best at the car's own value (README "Choices").
+    cog_height_m: float = 0.5
     motor: MotorParams = dataclasses.field(default_factory=MotorParams)
 
     def __post_init__(self) -> None:
@@ -138,6 +146,8 @@ class VehicleParams:
         require_range(self, "sliding_friction_ratio", 0.3, 1.0,
                       why="a tyre slides with a good part of its peak force")
         require_range(self, "sliding_slip_width", 0.0, 10.0, low_open=True)
+        require_range(self, "cog_height_m", 0.0, 3.0, unit="m",
+                      why="a car's CoG height above the road")
         require(isinstance(self.motor, MotorParams), self, "motor", "must be MotorParams")
 
     @property

@@ -52,7 +52,7 @@ MAX_SPEED_MPS = 100.0  # 360 km/h: beyond any car the plants model
 
 def check_name(name: str, field: str = "name") -> None:
     if not NAME_PATTERN.match(name) or ".." in name:
-        raise ConfigError(f"{field}: {short_repr(name)} is not a name: use letters, digits, "
+        raise ConfigError(f"{field}: {short_repr(name)} is not a name: use ASCII letters, digits, "
                           "'.', '_' and '-' (at most 100, no '..'); it names the run folder")
 
 

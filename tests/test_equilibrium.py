@@ -1,5 +1,6 @@
 """Drift equilibria: the REFERENCE.md Sec. 3 sanity point, residuals, classification."""
 
+import dataclasses
 import itertools
 import json
 import math
@@ -14,6 +15,8 @@ from controller.errors import ConfigError
 from controller.model import planar_dynamics
 from controller.vehicle import VehicleParams
 
+PAPER_MODEL = VehicleParams(sliding_friction_ratio=1.0, cog_height_m=0.0)
+
 
 @pytest.fixture(scope="module")
 def solver():
@@ -21,8 +24,8 @@ def solver():
 
 
 def test_sanity_point():
-    # REFERENCE.md's point is the paper's model: eq. (2)'s flat Fiala tyre
-    eqs = EquilibriumSolver(VehicleParams(sliding_friction_ratio=1.0)).solve(20.0, -0.43)
+    # REFERENCE.md's point is the paper's model: eq. (2)'s flat Fiala tyre, static loads
+    eqs = EquilibriumSolver(PAPER_MODEL).solve(20.0, -0.43)
     assert len(eqs) == 1
     e = eqs[0]
     assert e.yaw_rate_radps == pytest.approx(0.4576, abs=5e-4)
@@ -38,7 +41,8 @@ def test_a_rear_sliding_below_its_peak_moves_the_drift_point(solver):
     # saturated rear at alpha_r ~ 0.46 rad pushes ~10 % less, so the same (V, beta) comes
     # with less yaw rate, more counter-steer and a faster-diverging unstable mode (measured
     # r 0.458 -> 0.412 rad/s, delta -0.289 -> -0.313 rad, eigenvalue 4.4 -> 5.2 1/s).
-    paper = EquilibriumSolver(VehicleParams(sliding_friction_ratio=1.0)).solve(20.0, -0.43)[0]
+    paper = EquilibriumSolver(dataclasses.replace(PAPER_MODEL, cog_height_m=0.5)).solve(
+        20.0, -0.43)[0]
     eqs = solver.solve(20.0, -0.43)
     assert len(eqs) == 1 and eqs[0].kind == "saddle"
     e = eqs[0]

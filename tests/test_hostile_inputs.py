@@ -412,3 +412,13 @@ def test_a_driver_model_field_given_twice_is_refused():
 
     with pytest.raises(ConfigError, match="lift_probability: given more than once"):
         driver_model(["lift_probability=0.1", "lift_probability=0.3"])
+
+
+def test_a_population_on_a_scenario_without_a_held_request_is_refused(tmp_path, capsys):
+    # it used to run every driver and report "no hold window scored" for each, exit 0
+    rc = cli.main(["population", "straight-full-throttle", "--drivers", "2", "--quiet",
+                   "--no-plots", "--out", str(tmp_path / "pop")])
+    err = capsys.readouterr().err
+    assert rc == 2
+    assert "never holds a steering request" in err and err.count("\n") == 1
+    assert not (tmp_path / "pop" / "summary.json").exists()

@@ -33,6 +33,8 @@ def reference_ode(x, u, vp=VP):
         return c * t - c**2 / (3 * fmax) * abs(t) * t + c**3 / (27 * fmax**2) * t**3
 
     fyf = fiala(alpha_f, vp.front_cornering_stiffness_npr, fzf)
+    # the rear axle's load transfer h / L (m a_x), the front keeping its static load
+    fzr += vp.cog_height_m / (a + b) * (fxr - fyf * math.sin(delta))
     fyr = fiala(alpha_r, vp.rear_cornering_stiffness_npr, math.sqrt(fzr**2 - fxr**2))
     vdot = (-fyf * math.sin(delta - beta) + fxr * math.cos(beta) + fyr * math.sin(beta)) / m
     lat = fyf * math.cos(delta - beta) - fxr * math.sin(beta) + fyr * math.cos(beta)
@@ -50,8 +52,9 @@ STATES = [
 ]
 
 
-@pytest.mark.parametrize("vp", [VP, VehicleParams(sliding_friction_ratio=1.0)],
-                         ids=["sliding-tyre", "paper-tyre"])
+@pytest.mark.parametrize("vp", [VP, VehicleParams(sliding_friction_ratio=1.0),
+                                VehicleParams(sliding_friction_ratio=1.0, cog_height_m=0.0)],
+                         ids=["defaults", "paper-tyre", "paper-model"])
 @pytest.mark.parametrize("x", STATES)
 def test_ode_matches_independent_evaluation(x, vp):
     f = ode_function(vp)

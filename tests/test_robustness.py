@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from controller.errors import ConfigError
-from controller.model import planar_dynamics
+from controller.model import tyre_forces
 from controller.vehicle import VehicleParams
 from drift_testbed.plants import get_plant_spec, perturbations, plant_specs
 from drift_testbed.plants.api import PlanarState
@@ -17,7 +17,6 @@ from drift_testbed.plants.single_track import (
     SingleTrackPlant,
     SingleTrackPlantParams,
     plant_vehicle,
-    split_friction_dynamics,
 )
 from drift_testbed.scenario import load
 
@@ -77,15 +76,20 @@ def test_default_params_integrate_the_nominal_vehicle():
     assert front is rear and front == vp
 
 
-def test_split_friction_dynamics_equals_the_model_with_equal_axles():
+def test_a_per_axle_friction_plant_steps_the_model_with_that_friction():
+    # the plant's split front/rear friction is the model's own mu argument, so its car
+    # is still the controller's model, with each axle's friction scaled
+    plant = SingleTrackPlant(SingleTrackPlantParams(front_friction_scale=0.9),
+                             vehicle=VehicleParams())
     vp = VehicleParams()
     rng = np.random.default_rng(0)
     for _ in range(20):
         x = (rng.uniform(5, 25), rng.uniform(-0.6, 0.6), rng.uniform(-1, 1),
-             rng.uniform(-0.2, 0.2), rng.uniform(-5e3, 1e4))
-        a = np.array(planar_dynamics(*x, vp)).ravel()
-        b = np.array(split_friction_dynamics(*x, vp, vp)).ravel()
-        np.testing.assert_allclose(b, a, rtol=1e-12, atol=1e-12)
+             rng.uniform(-0.2, 0.2), rng.uniform(0.0, 100.0))
+        fxr = vp.motor.rear_force_n(x[4], x[0])
+        expected = [float(f) for f in tyre_forces(*x[:4], fxr, vp, (0.9, 1.0))]
+        got = np.asarray(plant._forces(list(x))).ravel()[:5]
+        np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-9)
 
 
 @pytest.mark.parametrize("params, equivalent", [
@@ -111,11 +115,12 @@ def test_motor_torque_scale_scales_the_rear_force_map():
 
 
 def test_less_rear_grip_than_front_makes_the_plant_oversteer():
-    # 40 % throttle in a turn: nominal grip settles near beta = 0, 10 % less rear grip
-    # lets the rear slide out (20 % less spins the car within a second)
+    # 40 % throttle in a turn: nominal grip settles near beta = 0, 20 % less rear grip
+    # lets the rear slide out (measured beta -0.86 rad after 1 s; 15 % less: -0.036, as
+    # the throttle's load transfer gives the rear 0.8 kN more load, controller.model)
     nominal = _trajectory(SingleTrackPlant(), 1000)
     loose = _trajectory(SingleTrackPlant(params=SingleTrackPlantParams(
-        rear_friction_scale=0.9)), 1000)
+        rear_friction_scale=0.8)), 1000)
     assert abs(nominal[-1, 1]) < 0.05
     assert abs(loose[-1, 1]) > 0.2 and abs(loose[-1, 2]) > 3 * abs(nominal[-1, 2])
 

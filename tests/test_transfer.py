@@ -8,40 +8,27 @@ import pytest
 from drift_testbed.experiments.drift import run_drift
 from drift_testbed.scenario import load
 
-# Measured (drift-testbed matrix, README "Across plants", main 6d81b6f): CommonRoad no
-# longer spins (the sliding tyre) but holds paper-drift only to 0.071 rad: a sustained
-# 1.25 s oscillation, throttle 10-80 %, beta +/-0.1 rad around beta_ref. The rear slip
-# ratio follows the throttle (0.10 -> 0.36) and the yaw rate follows ~0.4 s later; the
-# model's rear force and side-force capacity follow the throttle at once, so each plan
-# over-corrects (paper-drift-deep passes at 0.035 rad; 0 QP failures).
-COMMONROAD = ("CommonRoad single-track drift model: no spin, but a 1.25 s throttle "
-              "oscillation (10-80 %, beta +/-0.1 rad; hold 0.071 rad > 0.05): its rear "
-              "slip ratio and yaw rate lag the throttle by ~0.4 s, the model's rear "
-              "responds at once (0 QP failures)")
+# Measured (drift-testbed matrix, README "Across plants"): single-track 0.000 / 0.000,
+# double-track 0.016 / 0.005, CommonRoad 0.046 / 0.020 rad (paper-drift / -deep). Before
+# the rear axle's load transfer in the model (controller.model.rear_axle_load_n),
+# CommonRoad held paper-drift only to 0.071 rad in a 1.8 s throttle cycle (a strict xfail
+# here): the model's rear lost side force to throttle twice as fast as the car's.
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("plant", [
-    "single-track", "double-track",
-    pytest.param("commonroad", marks=pytest.mark.xfail(strict=True, reason=COMMONROAD))])
-def test_paper_drift_transfers_to_another_plant(plant):
-    m = run_drift(load("paper-drift", plant=plant)).metrics
+def _assert_passes(m, bound_rad: float = 0.05):
+    """Issue 13's cell rule: one activation, no spin, hold within the bound, handed back."""
     assert m["activations"] == 1 and not m["spun_out"]
-    # measured: single-track 0.000, double-track 0.004 rad; 0.05 is the MuJoCo tests' bound
-    assert m["hold_sideslip_rms_error_rad"] <= 0.05
+    assert m["hold_sideslip_rms_error_rad"] <= bound_rad
     assert m["deactivated_at_s"] is not None  # handed back to the driver
     assert m["nmpc"]["qp_failures"] == 0
 
 
 @pytest.mark.slow
-def test_commonroad_holds_the_deep_drift_and_does_not_spin_on_paper_drift():
-    # What the sliding tyre changed (before it: both spun). Measured: deep 0.035 rad,
-    # paper-drift 0.071 rad (the oscillation above); 0.1 rad is the robustness sweeps'
-    # success bound, i.e. a drift held, if not within the matrix's 0.05.
-    deep = run_drift(load("paper-drift-deep", plant="commonroad")).metrics
-    assert deep["activations"] == 1 and not deep["spun_out"]
-    assert deep["hold_sideslip_rms_error_rad"] <= 0.05
-    assert deep["deactivated_at_s"] is not None
-    m = run_drift(load("paper-drift", plant="commonroad")).metrics
-    assert not m["spun_out"] and m["hold_sideslip_rms_error_rad"] <= 0.1
-    assert m["deactivated_at_s"] is not None
+@pytest.mark.parametrize("plant", ["single-track", "double-track", "commonroad"])
+def test_paper_drift_transfers_to_another_plant(plant):
+    _assert_passes(run_drift(load("paper-drift", plant=plant)).metrics)
+
+
+@pytest.mark.slow
+def test_commonroad_holds_the_deep_drift():
+    _assert_passes(run_drift(load("paper-drift-deep", plant="commonroad")).metrics)

@@ -37,7 +37,7 @@ import numpy as np
 
 from controller.errors import ConfigError
 from drift_testbed.drivers.population import DriverModel, draw_driver
-from drift_testbed.experiments.metrics import SETTLING_S, rms
+from drift_testbed.experiments.metrics import SETTLING_S, rms, steady_steering_spans
 from drift_testbed.outputs import write_json
 from drift_testbed.sim.loop import SPIN_MIN_SPEED_MPS
 from drift_testbed.stats import wilson_interval
@@ -175,6 +175,15 @@ def plan_population(text: str, source: str, drivers: int, seed: int, model: Driv
     nominal = build_scenario(text, source, base_overrides, plant)
     if nominal.kind != "drift":
         raise ConfigError(f"{source}: a population needs kind = 'drift', got {nominal.kind!r}")
+    spans = steady_steering_spans(nominal.driver, nominal.supervisor.deactivation_steer_tol_rad,
+                                  nominal.duration_s)
+    if not any(b - a > SETTLING_S for a, b in spans):
+        # every driver would fail with "no hold window scored": a fact about the scenario,
+        # not a result about the drivers or the controller
+        raise ConfigError(f"{source}: its driver never holds a steering request (beyond "
+                          f"supervisor.deactivation_steer_tol_rad) for more than {SETTLING_S:g} s, "
+                          "so no drift hold can be scored; give a drift request or "
+                          "[driver] hold_windows_s")
     if nominal.controller == "driver":
         raise ConfigError(f"{source}: the scenario's controller is 'driver' (no assistance): "
                           "give a scenario with the controller to assess")

@@ -26,7 +26,7 @@ from controller.errors import StateError
 from controller.model import (
     MIN_SPEED_MPS,
     planar_dynamics,
-    rigid_body_dynamics,
+    rear_axle_load_n,
     rk4_step,
     tyre_forces,
 )
@@ -92,16 +92,10 @@ def plant_vehicle(nominal: VehicleParams, params: SingleTrackPlantParams
     return front, dataclasses.replace(front, friction_coefficient=mu * p.rear_friction_scale)
 
 
-def split_friction_dynamics(speed, sideslip, yaw_rate, road_wheel_angle, rear_force_demand,
-                            vp_front: VehicleParams, vp_rear: VehicleParams):
-    """controller.model.planar_dynamics with the front tyre forces from vp_front and the
-    rear ones from vp_rear (they may differ only in friction_coefficient)."""
-    fyf = tyre_forces(speed, sideslip, yaw_rate, road_wheel_angle, rear_force_demand,
-                      vp_front)[0]
-    _, fyr, fxr, _, _ = tyre_forces(speed, sideslip, yaw_rate, road_wheel_angle,
-                                    rear_force_demand, vp_rear)
-    return rigid_body_dynamics(speed, sideslip, yaw_rate, road_wheel_angle, fyf, fyr, fxr,
-                               vp_rear)
+def axle_friction(vp_front: VehicleParams, vp_rear: VehicleParams) -> tuple[float, float]:
+    """(mu_front, mu_rear) of the two VehicleParams plant_vehicle() returns (they differ
+    only in friction_coefficient): the model's per-axle friction argument."""
+    return vp_front.friction_coefficient, vp_rear.friction_coefficient
 
 
 def _pose_step_function(vp: VehicleParams, h: float,
@@ -109,28 +103,26 @@ def _pose_step_function(vp: VehicleParams, h: float,
     """One RK4 step of [V, beta, r, x, y, psi]; vp_front (if not vp) sets the front mu."""
     s = ca.SX.sym("s", 6)  # V, beta, r, x, y, psi
     cmd = ca.SX.sym("cmd", 2)  # road-wheel angle, throttle %
-    split = vp_front is not None and vp_front is not vp
+    mu = None if vp_front is None or vp_front is vp else axle_friction(vp_front, vp)
 
     def f(s, cmd):
         v, beta, r, psi = s[0], s[1], s[2], s[5]
         fxr = vp.motor.rear_force_n(cmd[1], v)
-        if split:
-            dyn = split_friction_dynamics(v, beta, r, cmd[0], fxr, vp_front, vp)
-        else:
-            dyn = planar_dynamics(v, beta, r, cmd[0], fxr, vp)
+        dyn = planar_dynamics(v, beta, r, cmd[0], fxr, vp, mu)
         return ca.vertcat(dyn, v * ca.cos(psi + beta), v * ca.sin(psi + beta), r)
 
     return ca.Function("single_track_step", [s, cmd], [rk4_step(f, s, cmd, h)])
 
 
 def _axle_force_function(vp_front: VehicleParams, vp_rear: VehicleParams) -> ca.Function:
-    """(V, beta, r, delta, throttle) -> F_yf, F_yr, F_xr, alpha_f, alpha_r (eqs. 2-4)."""
+    """(V, beta, r, delta, throttle) -> F_yf, F_yr, F_xr, alpha_f, alpha_r (eqs. 2-4), F_zr."""
     x = ca.SX.sym("x", 5)
     fxr_demand = vp_rear.motor.rear_force_n(x[4], x[0])
-    front = tyre_forces(x[0], x[1], x[2], x[3], fxr_demand, vp_front)
-    rear = tyre_forces(x[0], x[1], x[2], x[3], fxr_demand, vp_rear)
-    return ca.Function("axle_forces", [x], [ca.vertcat(front[0], rear[1], rear[2], front[3],
-                                                       rear[4])])
+    mu = axle_friction(vp_front, vp_rear)
+    fyf, fyr, fxr, alpha_f, alpha_r = tyre_forces(x[0], x[1], x[2], x[3], fxr_demand, vp_rear,
+                                                  mu)
+    fzr = rear_axle_load_n(fyf, x[3], fxr_demand, mu[1], vp_rear)
+    return ca.Function("axle_forces", [x], [ca.vertcat(fyf, fyr, fxr, alpha_f, alpha_r, fzr)])
 
 
 class SingleTrackPlant(Plant):
@@ -225,13 +217,13 @@ class SingleTrackPlant(Plant):
         return self._sensor.read(self._s[:3])
 
     def wheel_data(self) -> WheelData:
-        """The two axles of the single-track model (static loads; no wheel speeds, so
-        the slip ratio is not defined: NaN)."""
+        """The two axles of the single-track model (the front at its static load, the
+        rear with its load transfer, controller.model; no wheel speeds, so the slip ratio
+        is not defined: NaN)."""
         v = self._s
-        fyf, fyr, fxr, alpha_f, alpha_r = np.asarray(
+        fyf, fyr, fxr, alpha_f, alpha_r, fzr = np.asarray(
             self._forces([v[0], v[1], v[2], self._cmd[0], self._cmd[1]])).ravel()
-        loads = np.array([self.front_vehicle.static_front_axle_load_n,
-                          self.rear_vehicle.static_rear_axle_load_n])
+        loads = np.array([self.front_vehicle.static_front_axle_load_n, fzr])
         return WheelData(names=("front", "rear"), axles=("front", "rear"),
                          slip_ratio=np.full(2, np.nan),
                          slip_angle_rad=np.array([alpha_f, alpha_r]), normal_load_n=loads,
