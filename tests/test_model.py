@@ -107,3 +107,27 @@ def test_axle_loads_from_geometry():
     total = VP.mass_kg * VP.gravity_mps2
     assert VP.static_front_axle_load_n + VP.static_rear_axle_load_n == pytest.approx(total)
     assert VP.static_front_axle_load_n == pytest.approx(total * 1.393 / 2.74)
+
+
+def test_the_rear_axle_carries_the_load_transfer_and_the_front_keeps_its_load():
+    import dataclasses
+
+    from controller.model import rear_axle_load_n, tyre_forces
+
+    vp, static = VP, dataclasses.replace(VP, cog_height_m=0.0)
+    fzr0 = vp.static_rear_axle_load_n
+    # straight, no drive force: no transfer
+    assert float(rear_axle_load_n(0.0, 0.0, 0.0, 1.0, vp)) == fzr0
+    # 5 kN of drive force at h 0.5 m, L 2.74 m: +912 N on the rear
+    assert float(rear_axle_load_n(0.0, 0.0, 5e3, 1.0, vp)) == pytest.approx(
+        fzr0 + 0.5 / vp.wheelbase_m * 5e3, rel=1e-3)
+    # bounded: a drive force the tyre cannot transmit does not lift the front off
+    assert float(rear_axle_load_n(0.0, 0.0, 1e9, 1.0, vp)) <= 1.8 * fzr0
+    # in a drift at 75 % throttle the rear keeps more side force than with static loads
+    # (6.8 against 4.3 kN; the CommonRoad car measured 6.2-7.5 kN, README "Choices"); the
+    # front's is unchanged
+    x = (17.0, -0.25, 0.5, -0.1, float(vp.motor.rear_force_n(75.0, 17.0)))
+    with_transfer = [float(f) for f in tyre_forces(*x, vp)]
+    without = [float(f) for f in tyre_forces(*x, static)]
+    assert with_transfer[0] == without[0]
+    assert with_transfer[1] > 1.3 * without[1]
