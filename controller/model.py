@@ -74,7 +74,7 @@ def front_lateral_force(alpha_f, mu_front, vp: VehicleParams):
 # rear axle: +1.5 kN of 9.3 on the CommonRoad car at 75 % throttle. With static loads the
 # model's rear friction circle sqrt((mu F_zr)^2 - F_xr^2) loses side force to throttle
 # about twice as fast as the car's does (4.0-4.9 kN predicted against 6.2-7.5 kN
-# measured), so the plans lift and re-apply in a 1.8 s throttle cycle. Only the rear
+# measured), so the plans lift and re-apply in a 1.7 s throttle cycle. Only the rear
 # gets the transfer: the front keeps its static load. Taking it from the front as well
 # (load conserved) puts every drift equilibrium of the Table I car at or beyond the
 # front's saturation slip (alpha_f 0.200 against 0.195 rad at 17.2 m/s, -0.30 rad),

@@ -11,7 +11,7 @@ from drift_testbed.scenario import load
 # Measured (drift-testbed matrix, README "Across plants"): single-track 0.000 / 0.000,
 # double-track 0.016 / 0.005, CommonRoad 0.046 / 0.020 rad (paper-drift / -deep). Before
 # the rear axle's load transfer in the model (controller.model.rear_axle_load_n),
-# CommonRoad held paper-drift only to 0.071 rad in a 1.8 s throttle cycle (a strict xfail
+# CommonRoad held paper-drift only to 0.071 rad in a 1.7 s throttle cycle (a strict xfail
 # here): the model's rear lost side force to throttle twice as fast as the car's.
 
 
