@@ -27,13 +27,9 @@ import dataclasses
 import casadi as ca
 import numpy as np
 
-from controller.model import NU, NX, front_lateral_force, rear_axle_load_n, slip_angles
+from controller.model import NU, NX, front_lateral_force, rear_axle_capacity, slip_angles
 from controller.ocp import ND, NP, interval_step_function
-from controller.tyre import (
-    friction_circle_lateral_capacity,
-    saturate_longitudinal_force,
-    saturation_slip_tangent,
-)
+from controller.tyre import saturation_slip_tangent
 from controller.validation import check_fields, require, require_range
 from controller.vehicle import VehicleParams
 
@@ -141,10 +137,8 @@ def saturation(xi, mu, vp: VehicleParams):
     delta = vp.steering_ratio * steer_wheel
     alpha_f, tan_r = slip_angles(speed, sideslip, yaw_rate, delta, vp)
     tan_f = ca.tan(alpha_f)
-    fzr = rear_axle_load_n(front_lateral_force(alpha_f, mu[0], vp), delta, fxr, mu[1], vp)
-    mu_fzr = mu[1] * fzr
-    rear_max = friction_circle_lateral_capacity(saturate_longitudinal_force(fxr, mu_fzr),
-                                                mu_fzr)
+    rear_max = rear_axle_capacity(front_lateral_force(alpha_f, mu[0], vp), delta, fxr, mu[1],
+                                  vp)[1]
     sat_f = saturation_slip_tangent(vp.front_cornering_stiffness_npr,
                                     mu[0] * vp.static_front_axle_load_n)
     sat_r = saturation_slip_tangent(vp.rear_cornering_stiffness_npr, rear_max)

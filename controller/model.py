@@ -53,9 +53,7 @@ def tyre_forces(speed, sideslip, yaw_rate, road_wheel_angle, rear_force_demand, 
     mu_f, mu_r = (vp.friction_coefficient,) * 2 if mu is None else (mu[0], mu[1])
     alpha_f, tan_alpha_r = slip_angles(speed, sideslip, yaw_rate, road_wheel_angle, vp)
     fyf = front_lateral_force(alpha_f, mu_f, vp)
-    mu_fzr = mu_r * rear_axle_load_n(fyf, road_wheel_angle, rear_force_demand, mu_r, vp)
-    fxr = saturate_longitudinal_force(rear_force_demand, mu_fzr)
-    fyr_max = friction_circle_lateral_capacity(fxr, mu_fzr)
+    fxr, fyr_max = rear_axle_capacity(fyf, road_wheel_angle, rear_force_demand, mu_r, vp)
     fyr = fiala_lateral_force(tan_alpha_r, vp.rear_cornering_stiffness_npr, fyr_max,
                               vp.sliding_friction_ratio, vp.sliding_slip_width)
     return fyf, fyr, fxr, alpha_f, ca.atan(tan_alpha_r)
@@ -100,6 +98,16 @@ def rear_axle_load_n(front_lateral_force_n, road_wheel_angle, rear_force_demand,
         fxr - front_lateral_force_n * ca.sin(road_wheel_angle))
     bound = MAX_LOAD_TRANSFER_FRACTION * fzr0
     return fzr0 + ca.fmax(-bound, ca.fmin(bound, transfer))
+
+
+def rear_axle_capacity(front_lateral_force_n, road_wheel_angle, rear_force_demand, mu_rear,
+                       vp: VehicleParams):
+    """(F_xr, F_yr,max): the rear force saturated on the transferred load and the side
+    force the friction circle (eq. 3) leaves beside it."""
+    mu_fzr = mu_rear * rear_axle_load_n(front_lateral_force_n, road_wheel_angle,
+                                        rear_force_demand, mu_rear, vp)
+    fxr = saturate_longitudinal_force(rear_force_demand, mu_fzr)
+    return fxr, friction_circle_lateral_capacity(fxr, mu_fzr)
 
 
 def slip_angles(speed, sideslip, yaw_rate, road_wheel_angle, vp: VehicleParams):

@@ -37,7 +37,7 @@ import numpy as np
 
 from controller.errors import ConfigError
 from drift_testbed.drivers.population import DriverModel, draw_driver
-from drift_testbed.experiments.metrics import SETTLING_S, rms, steady_steering_spans
+from drift_testbed.experiments.metrics import SETTLING_S, hold_windows, rms
 from drift_testbed.outputs import write_json
 from drift_testbed.sim.loop import SPIN_MIN_SPEED_MPS
 from drift_testbed.stats import wilson_interval
@@ -175,9 +175,7 @@ def plan_population(text: str, source: str, drivers: int, seed: int, model: Driv
     nominal = build_scenario(text, source, base_overrides, plant)
     if nominal.kind != "drift":
         raise ConfigError(f"{source}: a population needs kind = 'drift', got {nominal.kind!r}")
-    spans = steady_steering_spans(nominal.driver, nominal.supervisor.deactivation_steer_tol_rad,
-                                  nominal.duration_s)
-    if not any(b - a > SETTLING_S for a, b in spans):
+    if not hold_windows(nominal, (0.0, nominal.duration_s)):
         # every driver would fail with "no hold window scored": a fact about the scenario,
         # not a result about the drivers or the controller
         raise ConfigError(f"{source}: its driver never holds a steering request (beyond "
