@@ -37,7 +37,7 @@ import numpy as np
 
 from controller.errors import ConfigError
 from drift_testbed.drivers.population import DriverModel, draw_driver
-from drift_testbed.experiments.metrics import SETTLING_S, hold_windows, rms
+from drift_testbed.experiments.metrics import SETTLING_S, rms, steady_steering_spans
 from drift_testbed.outputs import write_json
 from drift_testbed.sim.loop import SPIN_MIN_SPEED_MPS
 from drift_testbed.stats import wilson_interval
@@ -175,9 +175,12 @@ def plan_population(text: str, source: str, drivers: int, seed: int, model: Driv
     nominal = build_scenario(text, source, base_overrides, plant)
     if nominal.kind != "drift":
         raise ConfigError(f"{source}: a population needs kind = 'drift', got {nominal.kind!r}")
-    if not hold_windows(nominal, (0.0, nominal.duration_s)):
+    spans = steady_steering_spans(nominal.driver, nominal.supervisor.deactivation_steer_tol_rad,
+                                  nominal.duration_s)
+    if not any(b - a > SETTLING_S for a, b in spans):
         # every driver would fail with "no hold window scored": a fact about the scenario,
-        # not a result about the drivers or the controller
+        # not a result about the drivers or the controller. Not metrics.hold_windows: that
+        # clips at the run's end, while task_metrics scores the driver's windows unclipped
         raise ConfigError(f"{source}: its driver never holds a steering request (beyond "
                           f"supervisor.deactivation_steer_tol_rad) for more than {SETTLING_S:g} s, "
                           "so no drift hold can be scored; give a drift request or "
