@@ -30,6 +30,7 @@ COMMAND_MODULES = [
     "matrix",
     "drive",
     "population",
+    "score",
 ]
 
 

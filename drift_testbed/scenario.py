@@ -6,8 +6,9 @@ A scenario file has top-level keys `name`, `description`, `kind`
 `initial_speed_mps`, `controller` (a registered controller, default "assisted")
 and sections [plant] (`type` = a registered plant, default "mujoco", and that
 plant's own fields), [vehicle] (the controller's model), [nmpc], [supervisor],
-[driver], [convergence]. Unknown keys, wrong types and bad values are errors
-naming the file and the field.
+[driver], [convergence] and [task] (`name` = a registered task, default by kind:
+drift_testbed.tasks.registry.DEFAULT_TASKS, and that task's thresholds). Unknown keys,
+wrong types and bad values are errors naming the file and the field.
 """
 
 from __future__ import annotations
@@ -29,10 +30,13 @@ from drift_testbed.config import apply_overrides, build, parse_toml, read_text_f
 from drift_testbed.controllers.registry import DEFAULT_CONTROLLER, get_controller_spec
 from drift_testbed.plants.registry import get_plant_spec
 from drift_testbed.resources import scenarios_dir
+from drift_testbed.tasks.api import Task
+from drift_testbed.tasks.registry import DEFAULT_TASKS, get_task_spec
 
 KINDS = ("convergence", "drift")
 DEFAULT_PLANT = "mujoco"
-SECTIONS = ("plant", "vehicle", "nmpc", "estimator", "supervisor", "driver", "convergence")
+SECTIONS = ("plant", "vehicle", "nmpc", "estimator", "supervisor", "driver", "convergence",
+            "task")
 # One hour of simulated time: 360 000 controller samples, whose logs the recorder
 # preallocates (about 100 MB); longer studies are several runs.
 MAX_DURATION_S = 3600.0
@@ -189,18 +193,15 @@ class ConvergenceSettings:
     | speed_ref_mps / sideslip_ref_rad | m/s / rad | references V_ref, beta_ref |
     | initial_states | [m/s, rad, rad/s, rad, %] | one velocity-form state per run |
     | initial_state_names | - | a label per run |
-    | speed_tol_mps, sideslip_tol_rad, yaw_rate_tol_radps | | band around the equilibrium |
-    | target_time_s | s | converged before this time counts as success |
+
+    When a run counts as converged is the convergence task's ([task] fields,
+    drift_testbed.tasks.convergence.ConvergenceThresholds).
     """
 
     speed_ref_mps: float = 20.0
     sideslip_ref_rad: float = -0.43
     initial_states: tuple[tuple[float, ...], ...] = ()
     initial_state_names: tuple[str, ...] = ()
-    speed_tol_mps: float = 0.2
-    sideslip_tol_rad: float = 0.01
-    yaw_rate_tol_radps: float = 0.01
-    target_time_s: float = 10.0
 
     def __post_init__(self) -> None:
         check_fields(self)
@@ -220,10 +221,6 @@ class ConvergenceSettings:
                 "initial_state_names", "needs one name per initial state")
         require(all(0 < len(n) <= 100 for n in self.initial_state_names), self,
                 "initial_state_names", "names must have 1 to 100 characters")
-        require_range(self, "speed_tol_mps", 0.0, 10.0, low_open=True, unit="m/s")
-        require_range(self, "sideslip_tol_rad", 0.0, 1.0, low_open=True, unit="rad")
-        require_range(self, "yaw_rate_tol_radps", 0.0, 1.0, low_open=True, unit="rad/s")
-        require_range(self, "target_time_s", 0.0, MAX_DURATION_S, low_open=True, unit="s")
         require_range(self, "speed_ref_mps", 1.0, MAX_SPEED_MPS, low_open=True, unit="m/s")
         require_range(self, "sideslip_ref_rad", -math.pi / 2, math.pi / 2, low_open=True,
                       high_open=True, unit="rad")
@@ -247,6 +244,7 @@ class Scenario:
     initial_speed_mps: float
     convergence: ConvergenceSettings | None
     source: str
+    task: Task  # what the run is for and when it succeeds (drift_testbed.tasks)
 
     @property
     def controller_rate_hz(self) -> float:
@@ -330,7 +328,21 @@ def scenario_from_dict(data: dict, source: str) -> Scenario:
                     plant=plant, controller=run.controller, vehicle=vehicle, nmpc=nmpc,
                     supervisor=supervisor, estimator=estimator, driver=driver,
                     initial_speed_mps=run.initial_speed_mps, convergence=convergence,
-                    source=source)
+                    source=source, task=_task(sections["task"], run.kind, where))
+
+
+def _task(data: dict, kind: str, where: str) -> Task:
+    """The scenario's task: [task] name (default: the kind's) with its thresholds."""
+    data = dict(data)
+    name = data.pop("name", DEFAULT_TASKS[kind])
+    try:
+        spec = get_task_spec(name)
+    except ConfigError as exc:
+        raise ConfigError(f"{where}: task.name: {exc}") from None
+    if kind not in spec.kinds:
+        raise ConfigError(f"{where}: task.name: task {name!r} judges kind "
+                          f"{' or '.join(map(repr, spec.kinds))} runs, not kind {kind!r}")
+    return spec.build(build(spec.thresholds_class, data, f"{where}: task"))
 
 
 def check_time_base(sample_time_s: float, plant_step_s: float, where: str) -> None:

@@ -30,15 +30,15 @@ def recorders():
 @pytest.mark.parametrize("name", ["straight-full-throttle", "normal-cornering"])
 def test_no_activation_in_normal_driving(results, name):
     m = results(name)
-    assert m["activations"] == 0
-    assert m["activated_at_s"] is None
-    assert not m["spun_out"]
+    assert m["verdict"]["task"] == "quiet-v1"
+    assert m["verdict"]["passed"], m["verdict"]["reason"]
 
 
 def test_no_assist_spins_out(results):
     m = results("no-assist")
     assert m["activations"] == 0
     assert m["spun_out"]
+    assert "max_abs_sideslip_rad" in m["verdict"]["failed"]
 
 
 @pytest.mark.parametrize("name", ["paper-drift", "paper-drift-right"])
@@ -68,11 +68,12 @@ def test_car_drives_straight_after_release(results, recorders, name):
 
 
 @pytest.mark.parametrize("name", ["paper-drift", "paper-drift-right", "paper-drift-deep"])
-def test_assisted_drift_tracks_sideslip_reference(results, name):
-    # issue 13's default configuration on the calibrated tyre: measured 0.022 (paper-drift,
-    # -right) and 0.029 rad (deep); the old tuning drove a 3 s limit cycle (0.279 rad)
+def test_assisted_drift_passes_the_verdict(results, name):
+    # measured (main): hold 0.016 / 0.016 / 0.019 rad, throttle spread 10 / 10 / 6 %, wheel
+    # 1.3 / 1.3 / 0.4 rad, overshoot 0.05 / 0.05 / 0.02 rad, settling 0.8 / 0.8 / 2.3 s
     m = results(name)
-    assert m["hold_sideslip_rms_error_rad"] <= 0.05
+    assert m["verdict"]["task"] == "drift-v1"
+    assert m["verdict"]["passed"], m["verdict"]["reason"]
 
 
 @pytest.mark.parametrize("name", ["paper-drift", "paper-drift-right"])

@@ -42,7 +42,7 @@ from drift_testbed.drivers.live import (
 )
 from drift_testbed.drivers.recording import InputRecorder, dump_toml
 from drift_testbed.drivers.session import drive, parse_input
-from drift_testbed.experiments.metrics import steady_steering_spans
+from drift_testbed.experiments.metrics import request_spans, steady_steering_spans
 from drift_testbed.scenario import DriverTable, load, scenario_from_dict
 
 DATA = Path(__file__).parent / "data"
@@ -176,9 +176,10 @@ def test_steady_steering_spans_of_hold_tables_and_explicit_windows():
     tail = DriverTable(steer_time_s=(0.0, 2.0), steer_wheel_rad=(0.0, 1.5),
                        interpolation="hold")
     assert steady_steering_spans(tail, 0.05, 12.0) == [(2.0, 12.0)]
+    # the drift task scores explicit windows as they are given
     given_ = DriverTable(steer_time_s=(0.0, 2.0), steer_wheel_rad=(0.0, 1.5),
                          hold_windows_s=((3.0, 8.0),))
-    assert steady_steering_spans(given_, 0.05, 12.0) == [(3.0, 8.0)]
+    assert request_spans(given_, 0.05, 100.0, 12.0) == [(3.0, 8.0)]
 
 
 # --- TOML writer --------------------------------------------------------------------------

@@ -159,13 +159,13 @@ def test_matrix_arguments_are_checked(tmp_path, capsys, args, match):
 
 
 def test_a_matrix_cell_that_errors_fails_the_command(tmp_path, capsys, monkeypatch):
-    import drift_testbed.sweep.execute as execute
+    import drift_testbed.experiments.matrix as matrix
 
     def broken(tasks, workers):
         for t in tasks:
             yield {"run_id": t["run_id"], "error": "RuntimeError: boom"}
 
-    monkeypatch.setattr(execute, "local_results", broken)
+    monkeypatch.setattr(matrix, "local_results", broken)
     rc = cli.main(["matrix", "--out", str(tmp_path), "--quiet", "--scenarios",
                    "paper-drift", "--plants", "single-track"])
     err = capsys.readouterr().err

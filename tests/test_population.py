@@ -10,16 +10,10 @@ import numpy as np
 import pytest
 
 from controller.errors import ConfigError
-from controller.supervisor import SupervisorSettings
 from drift_testbed import cli
 from drift_testbed.commands.population import driver_model
 from drift_testbed.drivers.population import DriverModel, draw_driver
-from drift_testbed.drivers.population_study import (
-    MAX_DRIVERS,
-    plan_population,
-    recovered_at,
-    task_verdict,
-)
+from drift_testbed.drivers.population_study import MAX_DRIVERS, plan_population
 from drift_testbed.scenario import load
 from drift_testbed.stats import wilson_interval
 
@@ -132,34 +126,7 @@ def test_bad_driver_model_changes_name_the_field(text, message):
         driver_model(text)
 
 
-# --- judging ------------------------------------------------------------------------------
-
-def test_recovered_at_needs_the_dwell_while_moving():
-    sup = SupervisorSettings()
-    t = np.arange(0, 10, 0.01)
-    beta = np.where(t < 4, 0.3, 0.0)
-    v = np.full_like(t, 15.0)
-    at = recovered_at(t, beta, v, 3.0, sup, 0.01)
-    assert 5.0 < at < 5.6  # filter (0.2 s) + dwell (1 s) after 4 s
-    assert recovered_at(t, beta, v, 9.5, sup, 0.01) is None  # too little time left
-    assert recovered_at(t, beta, np.zeros_like(t), 3.0, sup, 0.01) is None  # standing
-
-
-@pytest.mark.parametrize("metrics, ok, reason", [
-    ({"termination": "spun_out", "spun_out": True}, False, "spun out"),
-    ({"termination": "completed", "request_hold_sideslip_rms_error_rad": None},
-     False, "no hold window scored"),
-    ({"termination": "completed", "request_hold_sideslip_rms_error_rad": 0.2},
-     False, "request beta RMS > 0.1 rad"),
-    ({"termination": "completed", "request_hold_sideslip_rms_error_rad": 0.05,
-      "recovered_at_s": None}, False, "not recovered"),
-    ({"termination": "completed", "request_hold_sideslip_rms_error_rad": 0.05,
-      "recovered_at_s": 40.0}, True, ""),
-    ({"termination": "plant_stopped"}, False, "plant stopped"),
-])
-def test_task_verdict(metrics, ok, reason):
-    assert task_verdict(metrics) == (ok, reason)
-
+# --- planning -----------------------------------------------------------------------------
 
 def test_plans_pair_each_driver_with_an_unassisted_twin():
     text = SHORT.read_text()
@@ -170,7 +137,7 @@ def test_plans_pair_each_driver_with_an_unassisted_twin():
     assert u.overrides[-1] == "controller='driver'" and a.seed == u.seed
     assert list(u.overrides[:-1]) == list(a.overrides)
     assert len({p.run_id for p in plans}) == 6
-    with pytest.raises(ConfigError, match="controller is 'driver'"):
+    with pytest.raises(ConfigError, match="controller 'driver' does not assist"):
         plan_population(text, str(SHORT), 1, 0, DriverModel(), ["controller='driver'"], None)
 
 
@@ -183,9 +150,10 @@ def test_a_small_population_on_two_workers_and_its_resume(tmp_path, capsys):
     assert cli.main(args) == 0
     s = json.loads((out / "summary.json").read_text())
     for key in ("assisted_success_rate", "assisted_success_ci95", "unassisted_success_rate",
-                "unassisted_success_ci95", "failure_modes", "success_by_behaviour",
+                "unassisted_success_ci95", "failed_criteria", "success_by_behaviour",
                 "success_definition", "paired_outcomes"):
         assert key in s, key
+    assert s["task"] == "drift-v1" and s["success_definition"]["task"] == "drift-v1"
     assert s["drivers_finished"] == 2
     lo, hi = s["assisted_success_ci95"]
     assert 0.0 <= lo <= s["assisted_success_rate"] <= hi <= 1.0
@@ -222,4 +190,4 @@ def test_bad_population_arguments_exit_2_in_one_line(args, message, capsys, tmp_
 
 def test_the_unassisted_scenario_is_refused(capsys):
     assert cli.main(["population", "no-assist", "--drivers", "1"]) == 2
-    assert "controller is 'driver'" in capsys.readouterr().err
+    assert "controller 'driver' does not assist" in capsys.readouterr().err

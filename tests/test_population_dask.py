@@ -15,8 +15,8 @@ SHORT = Path(__file__).parent / "data" / "short-drift.toml"
 ARGS = ["--drivers", "1", "--seed", "4", "--set", "duration_s=5.0", "--no-plots", "--quiet"]
 # everything but wall-clock timing
 COMPARED = ["driver", "plant_seed", "reaction_delay_s", "throttle_shift_s",
-            "assisted_success", "assisted_failure_reason", "assisted_task_success",
-            "assisted_max_abs_sideslip_rad", "assisted_request_hold_sideslip_rms_error_rad",
+            "assisted_success", "assisted_failure_reason", "assisted_failed_criteria",
+            "assisted_max_abs_sideslip_rad", "assisted_hold_sideslip_rms_error_rad",
             "unassisted_success", "unassisted_failure_reason", "unassisted_max_abs_sideslip_rad",
             "unassisted_termination"]
 

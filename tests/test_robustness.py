@@ -180,10 +180,13 @@ def test_paper_drift_cut_keeps_one_scored_hold_and_the_controller():
 
 ROBUSTNESS_SET = [("friction", 0.8), ("friction", 1.0), ("mass", 0.9), ("mass", 1.1)]
 # Measured failures of the current controller (see docs/robustness.md), kept as strict
-# xfails so they turn into failures the day the controller meets them. Since issue 13's
-# default configuration none of this set fails on the calibrated tyre (before it: mu x 1.0
-# 0.273 rad and mass x 1.1 0.258 rad, a limit cycle).
-KNOWN_FAILURES: dict[tuple[str, float], str] = {}
+# xfails so they turn into failures the day the controller meets them. Judged by drift-v1,
+# two hold the drift (0.018 / 0.023 rad) but the catch after the initiation still swings
+# the wheel in the first scored window (7-8 s): wheel spread 2.04 / 2.2 rad (> 2).
+KNOWN_FAILURES: dict[tuple[str, float], str] = {
+    ("friction", 0.8): "wheel spread 2.04 rad > 2 (the catch's swing at 7-8 s)",
+    ("mass", 1.1): "wheel spread 2.2 rad > 2 (the catch's swing at 7-8 s)",
+}
 
 
 @pytest.fixture(scope="module")

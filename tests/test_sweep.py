@@ -14,7 +14,6 @@ from drift_testbed import cli
 from drift_testbed.plants import get_plant_spec, perturbations
 from drift_testbed.sweep.plan import parse_vary, plan_runs
 from drift_testbed.sweep.store import METRIC_COLUMNS, results_columns
-from drift_testbed.sweep.success import SUCCESS_HOLD_SIDESLIP_RMS_RAD, run_success
 
 DATA = Path(__file__).parent / "data"
 SHORT = DATA / "short-drift.toml"
@@ -122,38 +121,6 @@ def test_ranges_need_samples_and_samples_need_a_vary():
         _plan([], samples=3)
 
 
-# --- success rule --------------------------------------------------------------------------
-
-GOOD = {"activated_at_s": 3.0, "deactivated_at_s": 12.0, "spun_out": False,
-        "hold_sideslip_rms_error_rad": 0.05, "events": [], "termination": "completed"}
-
-
-@pytest.mark.parametrize("change, reason", [
-    ({}, ""),
-    ({"activated_at_s": None}, "not activated"),
-    ({"spun_out": True}, "spun out"),
-    ({"hold_sideslip_rms_error_rad": None}, "no hold window scored"),
-    ({"hold_sideslip_rms_error_rad": SUCCESS_HOLD_SIDESLIP_RMS_RAD + 1e-6}, "hold beta RMS"),
-    ({"deactivated_at_s": None}, "not deactivated"),
-    ({"termination": "interrupted"}, "interrupted"),
-    ({"termination": "controller_aborted"}, "controller aborted"),
-    ({"termination": "plant_stopped"}, "plant stopped"),
-    # the outcome is read from the typed fields, never from the event text
-    ({"events": [{"time_s": 4.0, "kind": "activated", "level": "info",
-                  "text": "plant stopped: controller aborted"}]}, ""),
-])
-def test_success_rule(change, reason):
-    ok, why = run_success({**GOOD, **change})
-    assert ok == (reason == "")
-    assert why.startswith(reason)
-
-
-def test_handled_qp_failures_alone_do_not_fail_a_run():
-    events = [{"time_s": 4.0, "kind": "qp_failed", "level": "warn",
-               "text": "QP failed (status 3): shifted previous plan applied"}]
-    assert run_success({**GOOD, "events": events}) == (True, "")
-
-
 # --- command line --------------------------------------------------------------------------
 
 def test_invalid_vary_key_is_one_line_and_exit_2(tmp_path, capsys):
@@ -208,7 +175,9 @@ def test_sweep_writes_runs_csv_summary_and_resume_skips_finished_runs(tmp_path, 
     assert summary["runs_finished"] == 2 and summary["success_rate"] == 0.0
     assert len(summary["worst_runs"]) == 2
     crit = summary["criteria_pass_rate"]
-    assert crit["activated"] == 1.0 and crit["deactivated"] == 0.0
+    # each verdict criterion on its own: activated in time, but never handed back
+    assert crit["activation_delay_s"] == 1.0 and crit["recovery_time_s"] == 0.0
+    assert summary["task"] == "drift-v1" and summary["failed_criteria"]["recovery_time_s"] == 2
     assert (out / "errors.png").stat().st_size > 0 and (out / "success_map.png").exists()
 
     stamps = {r["run_id"]: (out / "runs" / r["run_id"] / "run.json").stat().st_mtime_ns

@@ -1,5 +1,6 @@
-"""Issue 13: one controller configuration on plants it was not tuned on. paper-drift with
-the defaults on every built-in non-MuJoCo plant (MuJoCo: test_drift_closed_loop.py)."""
+"""One controller configuration on plants it was not tuned on: paper-drift with the
+defaults on every built-in non-MuJoCo plant (MuJoCo: test_drift_closed_loop.py), judged by
+the scenario's one verdict (drift-v1, drift_testbed.tasks.drift)."""
 
 from __future__ import annotations
 
@@ -8,27 +9,28 @@ import pytest
 from drift_testbed.experiments.drift import run_drift
 from drift_testbed.scenario import load
 
-# Measured (drift-testbed matrix, README "Across plants"): single-track 0.000 / 0.000,
-# double-track 0.016 / 0.005, CommonRoad 0.046 / 0.020 rad (paper-drift / -deep). Before
-# the rear axle's load transfer in the model (controller.model.rear_axle_load_n),
-# CommonRoad held paper-drift only to 0.071 rad in a 1.7 s throttle cycle (a strict xfail
-# here): the model's rear lost side force to throttle twice as fast as the car's.
 
-
-def _assert_passes(m, bound_rad: float = 0.05):
-    """Issue 13's cell rule: one activation, no spin, hold within the bound, handed back."""
-    assert m["activations"] == 1 and not m["spun_out"]
-    assert m["hold_sideslip_rms_error_rad"] <= bound_rad
-    assert m["deactivated_at_s"] is not None  # handed back to the driver
-    assert m["nmpc"]["qp_failures"] == 0
+def _verdict(name: str, plant: str) -> dict:
+    return run_drift(load(name, plant=plant)).metrics["verdict"]
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("plant", ["single-track", "double-track", "commonroad"])
-def test_paper_drift_transfers_to_another_plant(plant):
-    _assert_passes(run_drift(load("paper-drift", plant=plant)).metrics)
+@pytest.mark.parametrize("plant", ["single-track", "double-track"])
+@pytest.mark.parametrize("name", ["paper-drift", "paper-drift-deep"])
+def test_the_drift_transfers_to_another_plant(name, plant):
+    verdict = _verdict(name, plant)
+    assert verdict["passed"], verdict["reason"]
 
 
+# Measured (drift-testbed matrix, main): the CommonRoad car holds beta within 0.046 rad RMS
+# but in a 0.6 Hz limit cycle, applied throttle 5-95 % spread 61 % (> 25), wheel 4.5 rad
+# (> 2), an initiation that swings 0.17 rad past the request (> 0.1) and settles in 9.6 s
+# (> 3); deep: throttle 32 %, wheel 2.3 rad, overshoot 0.14 rad, settling 4.8 s. The rear
+# slip ratio follows the throttle ~0.4 s late, the model's rear force at once (README).
 @pytest.mark.slow
-def test_commonroad_holds_the_deep_drift():
-    _assert_passes(run_drift(load("paper-drift-deep", plant="commonroad")).metrics)
+@pytest.mark.xfail(strict=True, reason="CommonRoad: a throttle/steering limit cycle, not a "
+                   "steady drift (throttle spread 61 %, wheel 4.5 rad, settling 9.6 s)")
+@pytest.mark.parametrize("name", ["paper-drift", "paper-drift-deep"])
+def test_commonroad_holds_a_steady_drift(name):
+    verdict = _verdict(name, "commonroad")
+    assert verdict["passed"], verdict["reason"]

@@ -1,6 +1,6 @@
-"""`drift-testbed matrix --out DIR`: every drift scenario on every registered plant, judged
-by one rule (drift_testbed.experiments.matrix); writes matrix.md / .csv / .json and each
-run's files under DIR/<scenario>/<plant>/."""
+"""`drift-testbed matrix --out DIR`: every drift scenario on every registered plant, each
+judged by its task's verdict (drift_testbed.experiments.matrix); writes matrix.md / .csv /
+.json and each run's files under DIR/<scenario>/<plant>/."""
 
 from __future__ import annotations
 
@@ -15,7 +15,8 @@ from drift_testbed.progress import Progress
 def register(sub) -> None:
     p = sub.add_parser("matrix", help="the cross-plant table: scenarios x plants, pass/fail")
     p.add_argument("--scenarios", default=None, metavar="A,B,...",
-                   help="scenarios (default: the paper-drift family and the two quiet ones)")
+                   help="scenarios (default: the paper-drift family, the road changes, the "
+                        "drift transition and the two quiet ones)")
     p.add_argument("--plants", default=None, metavar="A,B,...",
                    help="registered plants (default: all)")
     p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
@@ -29,12 +30,7 @@ def register(sub) -> None:
 
 
 def main(args) -> int:
-    from drift_testbed.experiments.matrix import (
-        DRIFT_SCENARIOS,
-        QUIET_SCENARIOS,
-        markdown_table,
-        run_matrix,
-    )
+    from drift_testbed.experiments.matrix import DEFAULT_SCENARIOS, markdown_table, run_matrix
     from drift_testbed.plants import plant_names
 
     def names(text, default, what):
@@ -46,7 +42,7 @@ def main(args) -> int:
             raise ConfigError(f"--{what}: {', '.join(twice)} given more than once")
         return items
 
-    scenarios = names(args.scenarios, list(DRIFT_SCENARIOS + QUIET_SCENARIOS), "scenarios")
+    scenarios = names(args.scenarios, list(DEFAULT_SCENARIOS), "scenarios")
     plants = names(args.plants, plant_names(), "plants")
     out = output_folder(args.out)
     progress = Progress("matrix", enabled=not args.quiet, step=0.05)

@@ -103,7 +103,7 @@ def main(args) -> int:
         text = "-" if rate is None else (f"{100 * rate:.1f} % (95 % CI {100 * ci[0]:.1f}-"
                                          f"{100 * ci[1]:.1f} %)")
         print(f"  {arm:10s} success {s[f'{arm}_successes']}/{s['drivers_finished']} = {text}")
-        for reason, count in s["failure_modes"][arm].items():
+        for reason, count in s["failed_criteria"][arm].items():
             print(f"      {count:4d} x {reason}")
     plots = "" if args.no_plots else " plots and"
     print(f"wrote {out}/summary.json, results.csv, drivers.csv,{plots} runs/<id>/")

@@ -53,6 +53,10 @@ def register(sub) -> None:
                    help="run on this Dask distributed scheduler instead of local workers")
     p.add_argument("--no-plots", action="store_true",
                    help="skip each run's figures (the sweep's own plots are still drawn)")
+    p.add_argument("--oracle", action="store_true",
+                   help="run each failed draw again with the controller's model told the "
+                        "truth about its perturbations; class the failures as model "
+                        "mismatch or structural (summary.json 'attribution')")
     p.add_argument("--record-failures", action="store_true",
                    help="write a Rerun recording (failure.rrd) for each failed run")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
@@ -75,7 +79,7 @@ def main(args) -> int:
     res = run_sweep(path, varies, out, base_overrides=args.set, samples=args.samples,
                     seed=args.seed, workers=args.workers, scheduler=args.scheduler,
                     plots=not args.no_plots, record_failures=args.record_failures,
-                    plant=args.plant, progress=progress)
+                    plant=args.plant, oracle=args.oracle, progress=progress)
     s = res.summary
     if res.interrupted:
         print(f"interrupted: {s['runs_finished']}/{s['runs_planned']} runs finished and kept "
@@ -86,8 +90,13 @@ def main(args) -> int:
     print(f"{s['runs_finished']}/{s['runs_planned']} runs ({res.skipped} reused), success "
           f"{s['successes']}/{s['runs_finished']}"
           + (f" = {100 * rate:.0f} %" if rate is not None else ""))
-    for reason, count in s["failure_reasons"].items():
+    for reason, count in s["failed_criteria"].items():
         print(f"  {count:4d} x {reason}")
+    if "attribution" in s:
+        a = s["attribution"]
+        print(f"  failures: {a['mismatch']} model mismatch (the oracle passes), "
+              f"{a['structural']} structural (the oracle fails too), "
+              f"{a['unattributed']} without a model counterpart")
     print(f"wrote {out}/results.csv, summary.json, plots and runs/<id>/")
     if report_lost_runs("sweep", res.lost):
         return 1

@@ -28,4 +28,5 @@ SPEC = ControllerSpec(
     name="driver",
     build=lambda scenario: DriverPassThrough(scenario.vehicle, scenario.nmpc.sample_time_s),
     description="no assistance: the driver's wheel and pedal reach the actuators unchanged",
+    assists=False,
 )

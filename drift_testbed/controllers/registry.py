@@ -28,6 +28,8 @@ class ControllerSpec:
     | build | build(scenario) -> Controller, from the scenario's [vehicle], [nmpc], [supervisor] |
     | description | one line for `drift-testbed list --controllers` |
     | settings_defaults | {section: {field: value}}: its defaults under the scenario's tables |
+    | assists | whether it can take authority from the driver (False: the driver alone; the |
+    |         | drift task then judges the car without activation and hand-back criteria) |
     """
 
     name: str
@@ -35,6 +37,7 @@ class ControllerSpec:
     description: str = ""
     settings_defaults: Mapping[str, Mapping[str, object]] = dataclasses.field(
         default_factory=dict)
+    assists: bool = True
 
 
 @functools.cache

@@ -4,30 +4,18 @@ Every driver of drift_testbed.drivers.population is run twice, as sweep runs on
 the sweep's engine (drift_testbed.sweep.execute.execute_run on local processes or
 Dask, stored in DIR/runs/<id>/ and resumed the sweep way): with the scenario's
 controller ("assisted") and with controller "driver" (no assistance), on the
-same plant seed. The two successes:
-
-- assisted: the sweep's success (drift_testbed.sweep.success.run_success): the
-  supervisor activated, no spin-out, the hold sideslip RMS error over the
-  driver's held requests (inside the active span, 2 s settling skipped) <= 0.1 rad,
-  authority handed back (which needs |beta| <= 0.02 rad, filtered, for 1 s with
-  the wheel centred and the pedal released), the run ended normally;
-- unassisted: the same task without a supervisor: no spin-out, the sideslip held
-  near what the driver asked for (RMS of beta - kappa_beta delta_d over the same
-  windows, 2 s settling skipped, <= 0.1 rad), recovered to straight driving after
-  the last request (the supervisor's deactivation test on beta: filtered |beta|
-  <= 0.02 rad for 1 s while moving), the run ended normally.
-
-Both are also scored on the task definition (assisted_task_success_rate, the
-unassisted rule applied to the assisted runs) and on survival alone (no spin-out,
-recovered, ended normally), so the comparison can be read at both strictness.
-Rates come with Wilson 95 % intervals.
+same plant seed. Both arms are judged by the scenario's one task verdict
+(drift_testbed.tasks, `drift-v1` by default): the assisted arm with its assistance
+criteria (activation, hand-back), the unassisted arm without them (recovery is then
+the car driving straight again after the last request). "Survived" is the verdict's
+safety part: ran to its end, did not spin, recovered. Rates come with Wilson 95 %
+intervals.
 """
 
 from __future__ import annotations
 
 import csv
 import dataclasses
-import hashlib
 import json
 import math
 from collections.abc import Callable
@@ -36,116 +24,33 @@ from pathlib import Path
 import numpy as np
 
 from controller.errors import ConfigError
+from drift_testbed.controllers.registry import get_controller_spec
 from drift_testbed.drivers.population import DriverModel, draw_driver
-from drift_testbed.experiments.metrics import SETTLING_S, rms, steady_steering_spans
+from drift_testbed.experiments.metrics import SETTLING_S, request_spans, scored_windows
 from drift_testbed.outputs import write_json
-from drift_testbed.sim.loop import SPIN_MIN_SPEED_MPS
 from drift_testbed.stats import wilson_interval
 from drift_testbed.sweep.execute import build_scenario
-from drift_testbed.sweep.plan import MAX_RUNS, RunPlan, code_fingerprint
+from drift_testbed.sweep.plan import MAX_RUNS, RunPlan, run_id_of
 from drift_testbed.sweep.run import execute_tasks
 from drift_testbed.sweep.store import write_csv
-from drift_testbed.sweep.success import SUCCESS_HOLD_SIDESLIP_RMS_RAD, run_success
 
 # Each driver is two runs; a sweep's run bound applies to the runs.
 MAX_DRIVERS = MAX_RUNS // 2
 ARMS = ("assisted", "unassisted")
-JUDGES = {"assisted": "drift_testbed.drivers.population_study:judge_assisted",
-          "unassisted": "drift_testbed.drivers.population_study:judge_unassisted"}
 # the per-run files kept: the figures and qpos arrays of hundreds of runs are not needed
 KEEP_FILES = ["metrics.json", "timeseries.csv"]
-DEFINITIONS = {
-    "assisted": "sweep success (drift_testbed.sweep.success): activated, not spun out, hold "
-                f"beta RMS <= {SUCCESS_HOLD_SIDESLIP_RMS_RAD} rad over the driver's held "
-                "requests inside the active span (2 s settling skipped), deactivated, ended "
-                "normally",
-    "unassisted": "task success: not spun out, RMS of beta - kappa_beta * delta_d <= "
-                  f"{SUCCESS_HOLD_SIDESLIP_RMS_RAD} rad over the driver's held requests (2 s "
-                  "settling skipped), recovered to straight driving after the last request "
-                  "(low-passed |beta| <= the supervisor's 0.02 rad for its 1 s dwell while "
-                  "moving), ended normally",
-    "survival": "not spun out, recovered to straight driving (as above), ended normally",
-}
+# the verdict's criteria that make up "survived": the car is in one piece and straight
+SURVIVAL_CRITERIA = ("ran_to_end", "max_abs_sideslip_rad")
 
 
-# --- judging one run (runs in the workers) --------------------------------------------------
-
-def task_metrics(scenario, recorder) -> dict:
-    """The unassisted task's measures of one run (any controller)."""
-    t = recorder.column("time_s")
-    beta = recorder.column("sideslip_rad")
-    v = recorder.column("speed_mps")
-    delta = recorder.column("driver_steer_rad")
-    sup = scenario.supervisor
-    windows = [tuple(w) for w in (scenario.driver.hold_windows_s or ())]
-    scored = np.zeros(t.size, dtype=bool)
-    for lo, hi in windows:
-        scored |= (t >= lo + SETTLING_S) & (t <= hi)
-    err = beta - sup.sideslip_gain * delta
-    after = max((hi for _lo, hi in windows), default=0.0)
-    return {"request_hold_sideslip_rms_error_rad": rms(err[scored]) if scored.any() else None,
-            "request_hold_samples": int(scored.sum()),
-            "recovered_at_s": recovered_at(t, beta, v, after, sup, scenario.nmpc.sample_time_s)}
-
-
-def recovered_at(t, beta, v, after_s: float, sup, sample_time_s: float) -> float | None:
-    """First time after after_s at which |beta|, low-passed as the supervisor does
-    (deactivation_filter_time_s), has stayed within deactivation_sideslip_tol_rad for
-    deactivation_dwell_s while the car moved; None if never."""
-    tf = sup.deactivation_filter_time_s
-    alpha = 1.0 if tf == 0 else min(1.0, sample_time_s / tf)
-    filtered = 0.0
-    since = None
-    for k in range(t.size):
-        filtered = beta[k] if k == 0 else filtered + alpha * (beta[k] - filtered)
-        calm = (t[k] >= after_s and abs(filtered) <= sup.deactivation_sideslip_tol_rad
-                and v[k] > SPIN_MIN_SPEED_MPS)
-        if not calm:
-            since = None
-            continue
-        since = t[k] if since is None else since
-        if t[k] - since >= sup.deactivation_dwell_s - 1e-9:
-            return float(t[k])
-    return None
-
-
-def task_verdict(metrics: dict) -> tuple[bool, str]:
-    term = metrics.get("termination")
-    if term != "completed":
-        return False, "spun out" if term == "spun_out" else term.replace("_", " ")
-    if metrics.get("spun_out"):
-        return False, "spun out"
-    hold = metrics.get("request_hold_sideslip_rms_error_rad")
-    if hold is None:
-        return False, "no hold window scored"
-    if not hold <= SUCCESS_HOLD_SIDESLIP_RMS_RAD:
-        return False, f"request beta RMS > {SUCCESS_HOLD_SIDESLIP_RMS_RAD} rad"
-    if metrics.get("recovered_at_s") is None:
-        return False, "not recovered"
-    return True, ""
-
-
-def survival_verdict(metrics: dict) -> bool:
-    return (metrics.get("termination") == "completed" and not metrics.get("spun_out")
-            and metrics.get("recovered_at_s") is not None)
-
-
-def judge_assisted(scenario, result) -> tuple[dict, bool, str]:
-    extra = task_metrics(scenario, result.recorder)
-    merged = {**result.metrics, **extra}
-    extra["task_success"], extra["task_failure_reason"] = task_verdict(merged)
-    extra["survived"] = survival_verdict(merged)
-    ok, reason = run_success(merged)
-    return extra, ok, reason
-
-
-def judge_unassisted(scenario, result) -> tuple[dict, bool, str]:
-    extra = task_metrics(scenario, result.recorder)
-    merged = {**result.metrics, **extra}
-    ok, reason = task_verdict(merged)
-    extra["task_success"], extra["task_failure_reason"] = ok, reason
-    extra["survived"] = survival_verdict(merged)
-    return extra, ok, reason
+def survived(metrics: dict) -> bool:
+    """The verdict's safety part: ran to its end, did not spin, and recovered (handed back
+    or, unassisted, driving straight) after the last request, however slowly."""
+    verdict = metrics.get("verdict") or {}
+    passed = {c["name"]: c["passed"] for c in verdict.get("criteria", [])}
+    recovery = metrics.get("recovery") or {}
+    return (all(passed.get(k, False) for k in SURVIVAL_CRITERIA)
+            and recovery.get("handed_back_at_s") is not None)
 
 
 # --- the study ------------------------------------------------------------------------------
@@ -160,13 +65,6 @@ class PopulationOutcome:
     interrupted: bool
 
 
-def _run_id(index: int, arm: str, text: str, overrides, plant) -> str:
-    # hashes what determines the run, so a changed scenario, model or code is recomputed
-    h = hashlib.sha1(json.dumps([text, list(overrides), plant,
-                                 code_fingerprint()]).encode()).hexdigest()
-    return f"{index:05d}-{arm}-{h[:10]}"
-
-
 def plan_population(text: str, source: str, drivers: int, seed: int, model: DriverModel,
                     base_overrides: list[str], plant: str | None):
     """(drivers, plans): each driver's draw and its two runs (assisted, unassisted)."""
@@ -175,18 +73,20 @@ def plan_population(text: str, source: str, drivers: int, seed: int, model: Driv
     nominal = build_scenario(text, source, base_overrides, plant)
     if nominal.kind != "drift":
         raise ConfigError(f"{source}: a population needs kind = 'drift', got {nominal.kind!r}")
-    spans = steady_steering_spans(nominal.driver, nominal.supervisor.deactivation_steer_tol_rad,
-                                  nominal.duration_s)
-    if not any(b - a > SETTLING_S for a, b in spans):
-        # every driver would fail with "no hold window scored": a fact about the scenario,
-        # not a result about the drivers or the controller. Not metrics.hold_windows: that
-        # clips at the run's end, while task_metrics scores the driver's windows unclipped
+    sup = nominal.supervisor
+    spans = request_spans(nominal.driver, sup.deactivation_steer_tol_rad,
+                          sup.full_throttle_pct, nominal.duration_s)
+    if not scored_windows(spans, math.inf):
+        # every driver would fail with "no hold scored": a fact about the scenario's driver,
+        # not a result about the drivers or the controller (a run cut shorter than its
+        # request is the caller's choice, scored on what it ran)
         raise ConfigError(f"{source}: its driver never holds a steering request (beyond "
-                          f"supervisor.deactivation_steer_tol_rad) for more than {SETTLING_S:g} s, "
-                          "so no drift hold can be scored; give a drift request or "
-                          "[driver] hold_windows_s")
-    if nominal.controller == "driver":
-        raise ConfigError(f"{source}: the scenario's controller is 'driver' (no assistance): "
+                          f"supervisor.deactivation_steer_tol_rad, at full throttle) for more "
+                          f"than {SETTLING_S:g} s, so no drift hold can be scored; give a drift "
+                          "request or [driver] hold_windows_s")
+    if not get_controller_spec(nominal.controller).assists:
+        raise ConfigError(f"{source}: the scenario's controller {nominal.controller!r} does not "
+                          "assist (the unassisted arm is the comparison); "
                           "give a scenario with the controller to assess")
     sims, plans = [], []
     for i in range(drivers):
@@ -198,7 +98,7 @@ def plan_population(text: str, source: str, drivers: int, seed: int, model: Driv
             ov = [*base_overrides, *sim.overrides()]
             if arm == "unassisted":
                 ov.append("controller='driver'")
-            plans.append(RunPlan(2 * i + j, _run_id(i, arm, text, ov, plant), sim.plant_seed,
+            plans.append(RunPlan(2 * i + j, run_id_of(i, text, ov, plant, arm), sim.plant_seed,
                                  {"driver": i, "arm": arm}, tuple(ov)))
     return nominal, sims, plans
 
@@ -230,7 +130,7 @@ def run_population(scenario_path: Path, out: Path, *, drivers: int, seed: int,
     by_id = {p.run_id: p for p in plans}
     tasks = [{"run_id": p.run_id, "scenario_text": text, "scenario_source": source,
               "overrides": list(p.overrides), "plant": plant, "plots": False,
-              "record": False, "judge": JUDGES[p.params["arm"]], "keep": KEEP_FILES}
+              "record": False, "keep": KEEP_FILES}
              for p in todo]
     finished = len(done)
 
@@ -252,16 +152,16 @@ def run_population(scenario_path: Path, out: Path, *, drivers: int, seed: int,
     _write_results_csv(out / "results.csv", rows)
     write_json(out / "summary.json", summary)
     if plots and rows:
-        population_figures(out, rows)
+        population_figures(out, rows, nominal.task)
     return PopulationOutcome(rows, summary, finished - len(done), len(done), lost, interrupted)
 
 
 # --- rows, summary, files -------------------------------------------------------------------
 
-ARM_FIELDS = ["success", "failure_reason", "task_success", "task_failure_reason", "survived",
-              "hold_sideslip_rms_error_rad", "request_hold_sideslip_rms_error_rad",
-              "activated_at_s", "deactivated_at_s", "recovered_at_s", "spun_out",
-              "max_abs_sideslip_rad", "termination", "error"]
+ARM_FIELDS = ["success", "failure_reason", "failed_criteria", "survived",
+              "hold_sideslip_rms_error_rad", "throttle_spread_max_pct", "steer_spread_max_rad",
+              "settling_time_s", "recovery_time_s", "activated_at_s", "deactivated_at_s",
+              "spun_out", "max_abs_sideslip_rad", "termination", "error"]
 
 
 def _read_arm(folder: Path) -> dict | None:
@@ -271,8 +171,11 @@ def _read_arm(folder: Path) -> dict | None:
     m = {}
     if (folder / "metrics.json").is_file():
         m = json.loads((folder / "metrics.json").read_text())
+    row = {**rec.get("metrics", {}), "termination": m.get("termination"),
+           "survived": survived(m) if m else False,
+           "failed_criteria": ";".join(rec.get("failed_criteria", []))}
     return {"success": bool(rec["success"]), "failure_reason": rec["failure_reason"],
-            "error": rec["error"], **{k: m.get(k) for k in ARM_FIELDS
+            "error": rec["error"], **{k: row.get(k) for k in ARM_FIELDS
                                       if k not in ("success", "failure_reason", "error")}}
 
 
@@ -339,7 +242,6 @@ def summarise_population(rows: list[dict], nominal, drivers: int, seed: int,
                          model: DriverModel) -> dict:
     a = _rate([r["assisted_success"] for r in rows])
     u = _rate([r["unassisted_success"] for r in rows])
-    at = _rate([r["assisted_task_success"] for r in rows])
     asv = _rate([r["assisted_survived"] for r in rows])
     usv = _rate([r["unassisted_survived"] for r in rows])
     modes: dict = {}
@@ -347,10 +249,8 @@ def summarise_population(rows: list[dict], nominal, drivers: int, seed: int,
         counts: dict[str, int] = {}
         for r in rows:
             if not r[f"{arm}_success"]:
-                key = r[f"{arm}_failure_reason"] or "unknown"
-                if key.startswith("hold beta RMS"):
-                    key = f"hold beta RMS > {SUCCESS_HOLD_SIDESLIP_RMS_RAD} rad"
-                counts[key] = counts.get(key, 0) + 1
+                for key in (r[f"{arm}_failed_criteria"] or "error").split(";"):
+                    counts[key] = counts.get(key, 0) + 1
         modes[arm] = dict(sorted(counts.items(), key=lambda kv: -kv[1]))
     paired = {"both": 0, "assisted_only": 0, "unassisted_only": 0, "neither": 0}
     for r in rows:
@@ -377,20 +277,18 @@ def summarise_population(rows: list[dict], nominal, drivers: int, seed: int,
         "assisted_successes": a["successes"],
         "unassisted_success_rate": u["rate"], "unassisted_success_ci95": u["ci95"],
         "unassisted_successes": u["successes"],
-        "assisted_task_success_rate": at["rate"], "assisted_task_success_ci95": at["ci95"],
         "assisted_survival_rate": asv["rate"], "assisted_survival_ci95": asv["ci95"],
         "unassisted_survival_rate": usv["rate"], "unassisted_survival_ci95": usv["ci95"],
         "interval": "Wilson score interval, 95 %",
-        "success_definition": DEFINITIONS,
-        "failure_modes": modes,
+        "task": nominal.task.id,
+        "success_definition": {"task": nominal.task.id,
+                               "thresholds": dataclasses.asdict(nominal.task.thresholds),
+                               "survived": "ran to its end, did not spin, recovered"},
+        "failed_criteria": modes,
         "paired_outcomes": paired,
         "success_by_behaviour": by_behaviour,
         "hold_sideslip_rms_error_rad": {
-            "assisted": _stats(r["assisted_hold_sideslip_rms_error_rad"] for r in rows),
-            "assisted_request": _stats(r["assisted_request_hold_sideslip_rms_error_rad"]
-                                       for r in rows),
-            "unassisted_request": _stats(r["unassisted_request_hold_sideslip_rms_error_rad"]
-                                         for r in rows)},
+            arm: _stats(r[f"{arm}_hold_sideslip_rms_error_rad"] for r in rows) for arm in ARMS},
         "errored_runs": sum(bool(r[f"{arm}_error"]) for r in rows for arm in ARMS),
         "driver_model": dataclasses.asdict(model),
     }
@@ -417,9 +315,9 @@ def _write_results_csv(path: Path, rows: list[dict]) -> None:
 
 # --- figures --------------------------------------------------------------------------------
 
-def population_figures(out: Path, rows: list[dict]) -> list[Path]:
+def population_figures(out: Path, rows: list[dict], task) -> list[Path]:
     """success_by_behaviour.png (both arms per behaviour bin, Wilson 95 % bars) and
-    hold_errors.png (distributions of the hold errors, the success threshold)."""
+    hold_errors.png (distributions of the hold errors, the task's hold threshold)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -463,11 +361,9 @@ def population_figures(out: Path, rows: list[dict]) -> list[Path]:
     written.append(out / "success_by_behaviour.png")
 
     fig, (ax, ax2) = plt.subplots(1, 2, figsize=(12, 4))
-    thr = SUCCESS_HOLD_SIDESLIP_RMS_RAD
-    series = [("assisted: hold beta RMS (sweep)", "assisted_hold_sideslip_rms_error_rad",
-               "tab:green"),
-              ("unassisted: beta - kappa delta_d RMS", "unassisted_request_hold_sideslip_rms_"
-               "error_rad", "tab:red")]
+    thr = task.thresholds.hold_sideslip_rms_max_rad
+    series = [("assisted", "assisted_hold_sideslip_rms_error_rad", "tab:green"),
+              ("unassisted", "unassisted_hold_sideslip_rms_error_rad", "tab:red")]
     data = [np.array([r[k] for r in rows if r[k] is not None], dtype=float)
             for _l, k, _c in series]
     top = max([float(d.max()) for d in data if d.size] + [2 * thr])
@@ -475,8 +371,8 @@ def population_figures(out: Path, rows: list[dict]) -> list[Path]:
     for (label, _k, color), d in zip(series, data, strict=True):
         if d.size:
             ax.hist(d, bins=bins, alpha=0.6, color=color, label=f"{label} (n={d.size})")
-    ax.axvline(thr, color="k", ls="--", lw=1, label="success threshold")
-    ax.set_xlabel("sideslip RMS error over the held requests [rad]")
+    ax.axvline(thr, color="k", ls="--", lw=1, label=f"{task.id} hold threshold")
+    ax.set_xlabel("RMS of beta - kappa_beta delta_d over the held requests [rad]")
     ax.set_ylabel("drivers")
     ax.legend(fontsize=8)
     ax.set_title("hold errors (a run that spun out before a window has none)", fontsize=9)

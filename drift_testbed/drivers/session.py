@@ -31,8 +31,7 @@ from drift_testbed.drivers.live import (
     read_script,
 )
 from drift_testbed.drivers.recording import InputRecorder, dump_toml, recorded_scenario
-from drift_testbed.experiments.drift import DriftResult, write_drift_outputs
-from drift_testbed.experiments.metrics import drift_metrics
+from drift_testbed.experiments.drift import DriftResult, score_run, write_drift_outputs
 from drift_testbed.plants.api import PlanarState
 from drift_testbed.sim.events import Termination
 from drift_testbed.sim.loop import run_closed_loop
@@ -137,7 +136,8 @@ def drive(data: dict, source_name: str, spec: InputSpec, out: Path, *,
     observer = ObserverGroup(recorder, viewer, rerun_observer)
     source.start()
     try:
-        loop = run_closed_loop(plant, controller, sc.duration_s, driver=driver,
+        # scored after the run, on the recorded scenario (its driver tables are the drive)
+        loop = run_closed_loop(plant, controller, sc.duration_s, task=sc.task, driver=driver,
                                observer=observer, info=info, progress=progress)
     finally:
         pacer.finish()
@@ -155,9 +155,7 @@ def drive(data: dict, source_name: str, spec: InputSpec, out: Path, *,
     recorded_path.write_text(dump_toml(recorded, header))
     # the written file must load: it is the drive's record
     rec_sc = scenario_mod.load(str(recorded_path))
-    metrics = drift_metrics(rec_sc, loop, plant.label)
-    if plant.capabilities.contact_coverage:
-        metrics["contact_coverage"] = plant.contact_coverage()
+    metrics = score_run(rec_sc, loop, plant)
     metrics["drive"] = {"input": spec.label, "ended_by": driver.ended_by,
                         "base_scenario": source_name, "recorded_scenario": RECORDED_FILE,
                         "viewer": not headless,

@@ -45,16 +45,6 @@ class ConvergenceRun:
     error: str | None = None
 
 
-def time_to_converge(t, inside) -> float | None:
-    """First time after which `inside` stays true to the end (None if never / not at end)."""
-    inside = np.asarray(inside, dtype=bool)
-    if inside.size == 0 or not inside[-1]:
-        return None
-    outside = np.flatnonzero(~inside)
-    first = 0 if outside.size == 0 else outside[-1] + 1
-    return float(t[first])
-
-
 def run_one(scenario: Scenario, nmpc: RtiNmpc, name: str, x0, equilibrium,
             observer=None, progress=None) -> ConvergenceRun:
     conv = scenario.convergence
@@ -66,21 +56,19 @@ def run_one(scenario: Scenario, nmpc: RtiNmpc, name: str, x0, equilibrium,
     ref = (conv.speed_ref_mps, conv.sideslip_ref_rad)
     controller = FixedReferenceNmpc(nmpc, ref, x0[3], x0[4])
     info = RunInfo(f"{scenario.name}: {name}", controller.sample_time_s, plant.label, "nmpc")
-    loop = run_closed_loop(plant, controller, scenario.duration_s, observer=observer,
-                           info=info, progress=progress)
+    task = scenario.task
+    loop = run_closed_loop(
+        plant, controller, scenario.duration_s, task=task,
+        score=lambda res: task.score_run(name, res, ref, equilibrium.yaw_rate_radps),
+        observer=observer, info=info, progress=progress)
     rec = loop.recorder
-    t = rec.column("time_s")
-    inside = ((np.abs(rec.column("speed_mps") - ref[0]) <= conv.speed_tol_mps)
-              & (np.abs(rec.column("sideslip_rad") - ref[1]) <= conv.sideslip_tol_rad)
-              & (np.abs(rec.column("yaw_rate_radps") - equilibrium.yaw_rate_radps)
-                 <= conv.yaw_rate_tol_radps))
     ok = loop.termination is Termination.COMPLETED
     error = None if ok else next((e.text for e in reversed(loop.events)), loop.termination.value)
-    ttc = time_to_converge(t, inside) if ok else None
+    ttc = loop.metrics["time_to_converge_s"]
     final = [float(rec.column(c)[-1]) for c in
              ("speed_mps", "sideslip_rad", "yaw_rate_radps", "applied_steer_rad",
               "applied_throttle_pct")]
-    converged = ttc is not None and ttc <= conv.target_time_s
+    converged = loop.metrics["verdict"]["passed"]
     return ConvergenceRun(name, x0.tolist(), rec, final, converged, ttc, loop.termination,
                           plant.label, error)
 
@@ -107,7 +95,8 @@ def run_convergence(scenario: Scenario, runs: list, progress=None,
         runs.append(run)
         if run.termination is Termination.INTERRUPTED:
             break
-    return convergence_metrics(scenario, runs, eq, time.perf_counter() - t0)
+    return scenario.task.score(scenario, convergence_metrics(scenario, runs, eq,
+                                                             time.perf_counter() - t0))
 
 
 def convergence_metrics(scenario: Scenario, runs: list, eq, wall: float) -> dict:
@@ -126,9 +115,7 @@ def convergence_metrics(scenario: Scenario, runs: list, eq, wall: float) -> dict
         "real_time_factor": sim / wall if wall > 0 else None,
         "reference": {"speed_mps": conv.speed_ref_mps, "sideslip_rad": conv.sideslip_ref_rad},
         "equilibrium": eq.to_json(),
-        "tolerances": {"speed_mps": conv.speed_tol_mps, "sideslip_rad": conv.sideslip_tol_rad,
-                       "yaw_rate_radps": conv.yaw_rate_tol_radps,
-                       "target_time_s": conv.target_time_s},
+        "initial_states": len(conv.initial_states),
         "all_converged": bool(runs) and len(runs) == len(conv.initial_states)
         and all(r.converged for r in runs),
         "runs": [{

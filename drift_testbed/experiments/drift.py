@@ -16,7 +16,6 @@ import numpy as np
 
 from drift_testbed.controllers.registry import build_controller
 from drift_testbed.drivers import ScriptedDriver
-from drift_testbed.experiments.metrics import drift_metrics
 from drift_testbed.outputs import write_json
 from drift_testbed.plants.api import PlanarState
 from drift_testbed.scenario import Scenario
@@ -57,13 +56,21 @@ def run_drift(scenario: Scenario, observer: RunObserver | None = None,
     driver = ScriptedDriver(scenario.driver, controller.sample_time_s)
     info = RunInfo(scenario.name, controller.sample_time_s, plant.label, scenario.controller)
     archive = StateArchive()
-    loop = run_closed_loop(plant, controller, scenario.duration_s, driver=driver,
+    loop = run_closed_loop(plant, controller, scenario.duration_s, task=scenario.task,
+                           score=lambda res: score_run(scenario, res, plant), driver=driver,
                            observer=ObserverGroup(archive, observer), info=info,
                            progress=progress)
-    metrics = drift_metrics(scenario, loop, plant.label)
+    return DriftResult(loop.recorder, loop.metrics, loop.termination, loop.qpos,
+                       archive.arrays())
+
+
+def score_run(scenario: Scenario, loop, plant) -> dict:
+    """metrics.json of a finished drift run: the scenario's task's metrics and verdict,
+    and what the plant reports of itself (contact coverage)."""
+    metrics = scenario.task.score(scenario, loop)
     if plant.capabilities.contact_coverage:
         metrics["contact_coverage"] = plant.contact_coverage()
-    return DriftResult(loop.recorder, metrics, loop.termination, loop.qpos, archive.arrays())
+    return metrics
 
 
 def run_health(metrics: dict) -> tuple[int, str | None]:
@@ -104,7 +111,7 @@ def write_drift_outputs(out: Path, scenario: Scenario, result: DriftResult,
     if plots:
         from drift_testbed.viz.plots import drift_figures
 
-        drift_figures(out, scenario, result.recorder, result.metrics["plant"])
+        drift_figures(out, scenario, result.recorder, result.metrics)
 
 
 def plant_record(scenario: Scenario) -> dict:

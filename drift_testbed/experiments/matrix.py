@@ -1,11 +1,7 @@
-"""The cross-plant table: every drift scenario on every plant, judged by one rule.
-
-A drift cell passes when the controller activates within ACTIVATION_DELAY_MAX_S of the
-driver's full throttle, the car does not spin out, the hold sideslip RMS error is at
-most HOLD_MAX_RAD, and authority is handed back to the driver before the run ends. A
-"quiet" scenario (the driver never asks for a drift: straight full throttle, normal
-cornering) passes when the controller never activates. Runs go through the sweep
-engine (sweep.execute.execute_run), on local worker processes.
+"""The cross-plant table: scenarios x plants, each cell judged by its scenario's task
+verdict (drift_testbed.tasks: `drift-v1` for the drift scenarios, `quiet-v1` for the
+quiet ones). Runs go through the sweep engine (sweep.execute.execute_run), on local worker
+processes.
 """
 
 from __future__ import annotations
@@ -18,11 +14,17 @@ from controller.errors import ConfigError
 from drift_testbed.config import read_text_file
 from drift_testbed.outputs import write_json
 from drift_testbed.scenario import load, resolve
+from drift_testbed.sweep.execute import local_results
+from drift_testbed.tasks.api import verdict_of
+from drift_testbed.tasks.drift import metrics_row
 
-DRIFT_SCENARIOS = ("paper-drift", "paper-drift-right", "paper-drift-deep")
+# the matrix's default suite: the paper's drift and its mirror and deeper request, the
+# road changes, the drift transition, and the two scenarios where nobody asks for a drift
+NOMINAL_SCENARIOS = ("paper-drift", "paper-drift-right", "paper-drift-deep")
+ROAD_SCENARIOS = ("paper-drift-wet", "paper-drift-friction-drop", "paper-drift-friction-rise",
+                  "drift-transition")
 QUIET_SCENARIOS = ("straight-full-throttle", "normal-cornering")
-ACTIVATION_DELAY_MAX_S = 0.3
-HOLD_MAX_RAD = 0.05
+DEFAULT_SCENARIOS = NOMINAL_SCENARIOS + ROAD_SCENARIOS + QUIET_SCENARIOS
 
 
 @dataclasses.dataclass(frozen=True)
@@ -36,58 +38,25 @@ class Cell:
 
     def row(self) -> dict:
         m = self.metrics or {}
-        nmpc = m.get("nmpc") or {}
-        return {"scenario": self.scenario, "plant": self.plant, "passed": self.passed,
-                "reasons": "; ".join(self.reasons), "activated_at_s": m.get("activated_at_s"),
-                "spun_out": m.get("spun_out"),
-                "hold_sideslip_rms_error_rad": m.get("hold_sideslip_rms_error_rad"),
-                "deactivated_at_s": m.get("deactivated_at_s"),
-                "qp_failures": nmpc.get("qp_failures"), "termination": m.get("termination"),
-                "error": self.error}
+        v = verdict_of(m) or {}
+        return {"scenario": self.scenario, "plant": self.plant, "task": v.get("task"),
+                "passed": self.passed, "reasons": "; ".join(self.reasons),
+                "failed_criteria": ";".join(v.get("failed", [])),
+                "termination": m.get("termination"), **metrics_row(m), "error": self.error}
 
 
-def full_throttle_time(scenario) -> float | None:
-    """The first time the driver's pedal table reaches full throttle (None if never)."""
-    full = scenario.supervisor.full_throttle_pct
-    for t, p in zip(scenario.driver.throttle_time_s, scenario.driver.throttle_pct,
-                    strict=True):
-        if p >= full:
-            return float(t)
-    return None
-
-
-def judge(scenario, metrics: dict) -> tuple[bool, list[str]]:
-    """(passed, reasons it failed) for one run's metrics."""
-    reasons = []
-    if metrics.get("termination") not in ("completed", "spun_out"):
-        reasons.append(f"ended: {metrics.get('termination')}")
-    if scenario.name in QUIET_SCENARIOS:
-        if metrics.get("activations"):
-            reasons.append(f"activated at {metrics['activated_at_s']:.2f} s")
-        return not reasons, reasons
-    t_full = full_throttle_time(scenario)
-    act = metrics.get("activated_at_s")
-    if act is None:
-        reasons.append("not activated")
-    elif t_full is not None and not act - t_full <= ACTIVATION_DELAY_MAX_S:
-        reasons.append(f"activated {act - t_full:.2f} s after full throttle")
-    if metrics.get("spun_out"):
-        reasons.append("spun out")
-    hold = metrics.get("hold_sideslip_rms_error_rad")
-    if hold is None:
-        reasons.append("no hold scored")
-    elif hold > HOLD_MAX_RAD:
-        reasons.append(f"hold beta RMS {hold:.3f} rad")
-    if metrics.get("deactivated_at_s") is None:
-        reasons.append("not handed back")
-    return not reasons, reasons
+def cell_of(scenario: str, plant: str, metrics: dict | None, error: str = "") -> Cell:
+    """A matrix cell from a run's metrics.json (None: the run errored or was lost)."""
+    verdict = verdict_of(metrics)
+    if verdict is None:
+        return Cell(scenario, plant, False, ("error",), metrics, error or "no verdict")
+    return Cell(scenario, plant, bool(verdict["passed"]),
+                tuple(c["text"] for c in verdict["criteria"] if not c["passed"]), metrics)
 
 
 def run_matrix(scenarios: list[str], plants: list[str], out: Path, *,
                overrides: list[str] | None = None, workers: int = 1,
                progress=None) -> list[Cell]:
-    from drift_testbed.sweep.execute import local_results
-
     overrides = list(overrides or [])
     tasks, meta, order = [], {}, {}
     for name in scenarios:
@@ -114,13 +83,9 @@ def run_matrix(scenarios: list[str], plants: list[str], out: Path, *,
         folder.mkdir(parents=True, exist_ok=True)
         for fname, blob in res.get("files", {}).items():
             (folder / fname).write_bytes(blob)
-        m = res.get("metrics")
-        if m is None:
-            err = res.get("error") or res.get("lost") or "interrupted"
-            cells.append(Cell(sc.name, plant, False, ("error",), None, err))
-        else:
-            ok, why = judge(sc, m)
-            cells.append(Cell(sc.name, plant, ok, tuple(why), m))
+        err = res.get("error") or res.get("lost") or ("interrupted" if res.get("interrupted")
+                                                      else "")
+        cells.append(cell_of(sc.name, plant, res.get("metrics"), err))
         if progress is not None:
             progress(len(cells) / len(tasks), f"{sc.name} on {plant}")
     cells.sort(key=lambda c: order.get((c.scenario, c.plant), 0))
@@ -129,21 +94,25 @@ def run_matrix(scenarios: list[str], plants: list[str], out: Path, *,
 
 
 def markdown_table(cells: list[Cell]) -> str:
-    lines = ["| scenario | plant | passed | activated | spun out | hold beta RMS | "
-             "handed back | QP failures |",
-             "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+    """The matrix as Markdown: verdict, the hold, the steadiness and initiation numbers."""
+    lines = ["| scenario | plant | task | passed | hold beta RMS | throttle spread | "
+             "wheel spread | beta overshoot | settling | handed back | QP failures |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+
+    def f(v, fmt):
+        return "-" if v is None else fmt.format(v)
+
     for c in cells:
         r = c.row()
-
-        def f(v, fmt="{:.2f} s"):
-            return "-" if v is None else fmt.format(v)
-
         verdict = "yes" if c.passed else f"**no** ({r['reasons']})"
-        lines.append(f"| {c.scenario} | {c.plant} | {verdict} | {f(r['activated_at_s'])} | "
-                     f"{'-' if r['spun_out'] is None else ('yes' if r['spun_out'] else 'no')} | "
+        lines.append(f"| {c.scenario} | {c.plant} | {r['task'] or '-'} | {verdict} | "
                      f"{f(r['hold_sideslip_rms_error_rad'], '{:.3f} rad')} | "
-                     f"{f(r['deactivated_at_s'])} | "
-                     f"{'-' if r['qp_failures'] is None else r['qp_failures']} |")
+                     f"{f(r['throttle_spread_max_pct'], '{:.0f} %')} | "
+                     f"{f(r['steer_spread_max_rad'], '{:.2f} rad')} | "
+                     f"{f(r['sideslip_overshoot_rad'], '{:.3f} rad')} | "
+                     f"{f(r['settling_time_s'], '{:.2f} s')} | "
+                     f"{f(r['deactivated_at_s'], '{:.2f} s')} | "
+                     f"{f(r['qp_failures'], '{}')} |")
     return "\n".join(lines)
 
 
@@ -155,8 +124,12 @@ def write_matrix(out: Path, cells: list[Cell]) -> None:
         w.writeheader()
         for r in rows:
             w.writerow({k: "" if v is None else v for k, v in r.items()})
+    tasks = {}
+    for c in cells:
+        v = verdict_of(c.metrics)
+        if v is not None:
+            tasks[v["task"]] = v["thresholds"]
     write_json(out / "matrix.json", {
-        "rule": {"activation_within_s": ACTIVATION_DELAY_MAX_S, "hold_max_rad": HOLD_MAX_RAD,
-                 "quiet_scenarios": list(QUIET_SCENARIOS)},
-        "passed": sum(c.passed for c in cells), "cells": len(cells), "rows": rows})
+        "tasks": tasks, "passed": sum(c.passed for c in cells), "cells": len(cells),
+        "rows": rows})
     (out / "matrix.md").write_text(markdown_table(cells) + "\n")

@@ -93,11 +93,15 @@ class PlantCapabilities:
     | mjcf_geometry | `mj_model` (a compiled MjModel) and `qpos()`: the car is drawn in 3D |
     | wheel_data | `wheel_data()` -> WheelData: per-wheel slips, loads and forces |
     | contact_coverage | `contact_coverage()` -> {wheel: share of plant steps in road contact} |
+    | car_from_vehicle | its car is the scenario's [vehicle] (the controller's model) with |
+    |                  | the [plant] perturbations applied, so telling the model a parameter |
+    |                  | (sweep --oracle) must also take that perturbation off the plant |
     """
 
     mjcf_geometry: bool = False
     wheel_data: bool = False
     contact_coverage: bool = False
+    car_from_vehicle: bool = False
 
     def names(self) -> list[str]:
         return [f.name for f in dataclasses.fields(self) if getattr(self, f.name)]

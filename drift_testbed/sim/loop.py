@@ -5,7 +5,7 @@ Every controller sample (acados / do-mpc style, explicit):
 2. read the driver (if any);
 3. controller.step -> actuator commands, log columns, plan, events;
 4. log one preallocated row; tell the observer;
-5. end the run if the controller aborted or the car spun out;
+5. end the run if the controller aborted or the task says the car is lost (spin-out);
 6. hold the commands for the plant steps of the sample (zero-order hold, Sec. IV).
 The plant step count per sample is sample_time / plant step, which must be an
 integer (checked here, so the plant clock never drifts from the controller clock).
@@ -26,6 +26,7 @@ from drift_testbed.sim.events import Event, EventKind, Level, Termination
 from drift_testbed.sim.interrupt import SigintFlag
 from drift_testbed.sim.observer import RunInfo, RunObserver
 from drift_testbed.sim.recorder import Recorder
+from drift_testbed.tasks.api import Task, spin_out
 
 # timeseries.csv columns every run has, in this order (README "Outputs of a drift run");
 # the controller's own columns (Controller.log_columns) follow.
@@ -35,14 +36,6 @@ LOOP_COLUMNS = [
     "applied_throttle_pct", "road_wheel_angle_rad", "active", "solve_time_ms",
     "x_m", "y_m", "heading_rad", "true_speed_mps", "true_sideslip_rad",
 ]
-# A run "spun out" when |beta| passed this while the car moved faster than
-# SPIN_MIN_SPEED_MPS: 1 rad (57 deg) is well past any drift the driver can request
-# (|beta_ref| = |kappa_beta| * 3 pi = 1.9 rad only at full lock) and past which
-# neither the plant cars nor the model recover in these tests. The run ends there.
-# Judged on the plant's true state (true_* columns), not on the measurement the
-# controller sees: sensor noise or latency must not make a straight-driving car "spin".
-SPIN_SIDESLIP_RAD = 1.0
-SPIN_MIN_SPEED_MPS = 3.0
 # Preallocation guard: a run longer than this many samples is refused at load time
 # (drift_testbed.scenario), the recorder would need gigabytes.
 MAX_SAMPLES = 10_000_000
@@ -63,6 +56,10 @@ class LoopResult:
     wall_time_s: float
     #: MuJoCo generalised positions per sample (plants with mjcf_geometry), else None
     qpos: np.ndarray | None
+    #: the plant's label, e.g. "mujoco:rwd_car"
+    plant_label: str = ""
+    #: what `score` made of the run (metrics.json), None without one
+    metrics: dict | None = None
 
 
 def plant_steps_per_sample(sample_time_s: float, plant_timestep_s: float) -> int:
@@ -77,9 +74,15 @@ def plant_steps_per_sample(sample_time_s: float, plant_timestep_s: float) -> int
 
 
 def run_closed_loop(plant: Plant, controller: Controller, duration_s: float, *,
-                    driver=None, observer: RunObserver | None = None,
-                    info: RunInfo | None = None, progress=None) -> LoopResult:
-    """Run plant and controller for duration_s (the plant is already reset)."""
+                    task: Task | None = None, score=None, driver=None,
+                    observer: RunObserver | None = None, info: RunInfo | None = None,
+                    progress=None) -> LoopResult:
+    """Run plant and controller for duration_s (the plant is already reset).
+
+    task: its get_termination ends the run early (default: tasks.api.spin_out);
+    score: score(result) -> metrics dict, computed before the observers close so that
+    they can show it (RunObserver.on_result); it becomes result.metrics."""
+    terminate = task.get_termination if task is not None else spin_out
     obs = observer or RunObserver()
     ts = controller.sample_time_s
     n_sub = plant_steps_per_sample(ts, plant.timestep_s)
@@ -102,63 +105,69 @@ def run_closed_loop(plant: Plant, controller: Controller, duration_s: float, *,
     obs.on_start(info or RunInfo("run", ts), plant)
     t_wall = time.perf_counter()
     t = 0.0
-    with SigintFlag() as stop:
-        try:
-            for k in range(n_ctrl):
-                if stop.requested:
-                    raise KeyboardInterrupt
-                t = k * ts
-                y = plant.measure()
-                drv = driver.sample(t) if driver is not None else None
-                out = controller.step(t, y, drv)
-                xy = plant.position_m()
-                true_v, true_beta = plant.speed_mps(), plant.sideslip_rad()
-                row = {"time_s": t, "speed_mps": y[0], "sideslip_rad": y[1],
-                       "yaw_rate_radps": y[2], "speed_ref_mps": out.speed_ref_mps,
-                       "sideslip_ref_rad": out.sideslip_ref_rad,
-                       "driver_steer_rad": drv.steer_wheel_rad if drv else math.nan,
-                       "driver_throttle_pct": drv.throttle_pct if drv else math.nan,
-                       "applied_steer_rad": out.steer_wheel_rad,
-                       "applied_throttle_pct": out.throttle_pct,
-                       "road_wheel_angle_rad": plant.road_wheel_angle_rad(),
-                       "active": float(out.active), "solve_time_ms": out.solve_time_ms,
-                       "x_m": xy[0], "y_m": xy[1], "heading_rad": plant.heading_rad(),
-                       "true_speed_mps": true_v, "true_sideslip_rad": true_beta,
-                       **out.log}
-                rec.append(row)
-                if has_qpos:
-                    if qpos is None:
-                        qpos = np.full((n_ctrl + 1, plant.qpos().size), np.nan)
-                    qpos[k] = plant.qpos()
-                for e in out.events:
-                    event(e)
-                obs.on_step(row, plant, out)
-                # a spin first: a controller that gives up on a spinning car is a spin
-                if abs(true_beta) >= SPIN_SIDESLIP_RAD and true_v > SPIN_MIN_SPEED_MPS:
-                    termination = Termination.SPUN_OUT
-                    event(Event(t, EventKind.SPUN_OUT, Level.WARN,
-                                f"spun out: |beta| = {abs(true_beta):.2f} rad >= "
-                                f"{SPIN_SIDESLIP_RAD} rad at V = {true_v:.1f} m/s"))
-                    break
-                if out.abort is not None:
-                    termination = Termination.CONTROLLER_ABORTED
-                    break
-                plant.apply(out.road_wheel_angle_cmd_rad, out.throttle_cmd_pct)
-                plant.step(n_sub)
-                if progress is not None and k % 200 == 0:
-                    progress(k / n_ctrl, f"t = {t:5.1f} s  mode = {out.mode}")
-        except EndRun as exc:
-            termination = Termination.ENDED_BY_DRIVER
-            event(Event(t, EventKind.ENDED_BY_DRIVER, Level.INFO, f"ended by the driver: {exc}"))
-        except KeyboardInterrupt:
-            termination = Termination.INTERRUPTED
-            event(Event(t, EventKind.INTERRUPTED, Level.WARN, "interrupted by the user"))
-        except StateError as exc:
-            termination = Termination.PLANT_STOPPED
-            event(Event(plant.time_s, EventKind.PLANT_STOPPED, Level.ERROR,
-                        f"plant stopped: {exc}"))
-        finally:
-            obs.on_end()
-    wall = time.perf_counter() - t_wall
-    return LoopResult(rec, events, termination, wall,
-                      qpos[: rec.rows] if qpos is not None else None)
+    try:
+        with SigintFlag() as stop:
+            try:
+                for k in range(n_ctrl):
+                    if stop.requested:
+                        raise KeyboardInterrupt
+                    t = k * ts
+                    y = plant.measure()
+                    drv = driver.sample(t) if driver is not None else None
+                    out = controller.step(t, y, drv)
+                    xy = plant.position_m()
+                    true_v, true_beta = plant.speed_mps(), plant.sideslip_rad()
+                    row = {"time_s": t, "speed_mps": y[0], "sideslip_rad": y[1],
+                           "yaw_rate_radps": y[2], "speed_ref_mps": out.speed_ref_mps,
+                           "sideslip_ref_rad": out.sideslip_ref_rad,
+                           "driver_steer_rad": drv.steer_wheel_rad if drv else math.nan,
+                           "driver_throttle_pct": drv.throttle_pct if drv else math.nan,
+                           "applied_steer_rad": out.steer_wheel_rad,
+                           "applied_throttle_pct": out.throttle_pct,
+                           "road_wheel_angle_rad": plant.road_wheel_angle_rad(),
+                           "active": float(out.active), "solve_time_ms": out.solve_time_ms,
+                           "x_m": xy[0], "y_m": xy[1], "heading_rad": plant.heading_rad(),
+                           "true_speed_mps": true_v, "true_sideslip_rad": true_beta,
+                           **out.log}
+                    rec.append(row)
+                    if has_qpos:
+                        if qpos is None:
+                            qpos = np.full((n_ctrl + 1, plant.qpos().size), np.nan)
+                        qpos[k] = plant.qpos()
+                    for e in out.events:
+                        event(e)
+                    obs.on_step(row, plant, out)
+                    # a spin first: a controller that gives up on a spinning car is a spin
+                    lost = terminate(row)
+                    if lost is not None:
+                        termination = Termination.SPUN_OUT
+                        event(lost)
+                        break
+                    if out.abort is not None:
+                        termination = Termination.CONTROLLER_ABORTED
+                        break
+                    plant.apply(out.road_wheel_angle_cmd_rad, out.throttle_cmd_pct)
+                    plant.step(n_sub)
+                    if progress is not None and k % 200 == 0:
+                        progress(k / n_ctrl, f"t = {t:5.1f} s  mode = {out.mode}")
+            except EndRun as exc:
+                termination = Termination.ENDED_BY_DRIVER
+                event(Event(t, EventKind.ENDED_BY_DRIVER, Level.INFO,
+                            f"ended by the driver: {exc}"))
+            except KeyboardInterrupt:
+                termination = Termination.INTERRUPTED
+                event(Event(t, EventKind.INTERRUPTED, Level.WARN, "interrupted by the user"))
+            except StateError as exc:
+                termination = Termination.PLANT_STOPPED
+                event(Event(plant.time_s, EventKind.PLANT_STOPPED, Level.ERROR,
+                            f"plant stopped: {exc}"))
+        wall = time.perf_counter() - t_wall
+        result = LoopResult(rec, events, termination, wall,
+                            qpos[: rec.rows] if qpos is not None else None, plant.label)
+        if score is not None:
+            result.metrics = score(result)
+            obs.on_result(result.metrics)
+    finally:
+        obs.on_end()
+    return result
+

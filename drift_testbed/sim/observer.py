@@ -40,6 +40,10 @@ class RunObserver:
         """A drift_testbed.sim.events.Event: activation, deactivation, QP failures, the
         run's end by spin-out, plant stop, abort or interruption."""
 
+    def on_result(self, metrics: dict) -> None:
+        """Once after the last sample, before on_end, when the run was scored: its
+        metrics.json (with the task's verdict), for observers that show it."""
+
     def on_end(self) -> None:
         """Once at the end (also after an interruption or an error)."""
 
@@ -61,6 +65,10 @@ class ObserverGroup(RunObserver):
     def on_event(self, event) -> None:
         for o in self.observers:
             o.on_event(event)
+
+    def on_result(self, metrics: dict) -> None:
+        for o in self.observers:
+            o.on_result(metrics)
 
     def on_end(self) -> None:
         # every observer gets to close (a viewer window, a recording) even if one fails

@@ -15,17 +15,16 @@ import time
 from pathlib import Path
 
 from controller.errors import ConfigError
-from drift_testbed.sweep.success import run_success
+from drift_testbed.tasks.api import verdict_of
 
 
 def execute_run(task: dict) -> dict:
     """Run one sweep point and return its row and files (bytes); never writes to DIR.
 
     task: scenario_text, scenario_source, overrides, run_id, plots, record; optional
-    judge ("module:function" called as f(scenario, result) -> (extra metrics, success,
-    reason), for studies whose success is not the sweep's, e.g. drift-testbed
-    population) and keep (the output file names to return; default all).
-    Top-level so pools and Dask pickle it by reference.
+    keep (the output file names to return; default all). A run's success is its
+    scenario task's verdict (metrics.json "verdict"). Top-level so pools and Dask pickle
+    it by reference.
     """
     from drift_testbed.experiments.drift import run_drift
 
@@ -44,11 +43,6 @@ def execute_run(task: dict) -> dict:
                 # Ctrl-C reached the worker: this run is unfinished and must not be kept.
                 out["interrupted"] = True
                 return out
-            verdict = None
-            if task.get("judge"):
-                extra, ok, reason = _resolve(task["judge"])(sc, result)
-                result.metrics.update(extra)
-                verdict = (bool(ok), str(reason))
             write_run_outputs(tmp / "out", sc, result, plots=task["plots"])
             metrics = result.metrics
         except Exception as exc:  # noqa: BLE001 - a failing run is a result, not a crash
@@ -56,7 +50,8 @@ def execute_run(task: dict) -> dict:
             out["success"], out["failure_reason"] = False, "error"
             return out
         out["metrics"] = metrics
-        out["success"], out["failure_reason"] = verdict or run_success(metrics)
+        verdict = verdict_of(metrics)
+        out["success"], out["failure_reason"] = bool(verdict["passed"]), verdict["reason"]
         keep = task.get("keep")
         for f in sorted((tmp / "out").iterdir()):
             if keep is None or f.name in keep:
@@ -64,14 +59,6 @@ def execute_run(task: dict) -> dict:
         if task["record"] and not out["success"] and rrd.exists():
             out["files"]["failure.rrd"] = rrd.read_bytes()
     return out
-
-
-def _resolve(name: str):
-    """'package.module:function' -> the function (importable on every worker)."""
-    import importlib
-
-    module, _, attr = name.partition(":")
-    return getattr(importlib.import_module(module), attr)
 
 
 def build_scenario(text: str, source: str, overrides: list[str], plant: str | None = None):

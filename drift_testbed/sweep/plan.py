@@ -126,13 +126,14 @@ def code_fingerprint() -> str:
     return h.hexdigest()[:12]
 
 
-def _run_id(index: int, scenario_text: str, overrides: Iterable[str], plant: str) -> str:
-    # The id hashes what determines the run, so resuming into a DIR whose sweep
-    # (or scenario file, plant, or code) changed recomputes instead of reusing stale
-    # results.
+def run_id_of(index: int, scenario_text: str, overrides: Iterable[str], plant: str,
+              tag: str = "") -> str:
+    """'<index>-[<tag>-]<hash>'. The id hashes what determines the run, so resuming into a
+    DIR whose sweep (or scenario file, plant, or code) changed recomputes instead of
+    reusing stale results; tag names a run's role (e.g. "oracle")."""
     h = hashlib.sha1(json.dumps([scenario_text, list(overrides), plant,
                                  code_fingerprint()]).encode()).hexdigest()
-    return f"{index:04d}-{h[:10]}"
+    return f"{index:04d}-{tag + '-' if tag else ''}{h[:10]}"
 
 
 def expand_all(varies: list[Vary], plant_spec) -> list[Vary]:
@@ -209,7 +210,7 @@ def plan_runs(scenario_text: str, plant_spec, varies: list[Vary],
         for name, value in params.items():
             ov.extend(perturbations.overrides_for(name, value, plant_spec))
         ov.append(f"seed={s}")  # the scenario seed reaches the plant (registry build)
-        plans.append(RunPlan(i, _run_id(i, scenario_text, ov, plant_spec.name), s, params,
+        plans.append(RunPlan(i, run_id_of(i, scenario_text, ov, plant_spec.name), s, params,
                              tuple(ov)))
     return plans
 

@@ -7,12 +7,21 @@ from pathlib import Path
 
 import numpy as np
 
-from drift_testbed.sweep.success import SUCCESS_HOLD_SIDESLIP_RMS_RAD
+
+def _attribution_line(rows: list[dict]) -> str:
+    """'' without --oracle, else the failure classes (drift_testbed.sweep.oracle)."""
+    if not any(r.get("failure_class") for r in rows):
+        return ""
+    count = {c: sum(r.get("failure_class") == c for r in rows)
+             for c in ("mismatch", "structural", "unattributed")}
+    return (f"\nfailures: {count['mismatch']} model mismatch (oracle passes), "
+            f"{count['structural']} structural, {count['unattributed']} unattributed")
 
 
-def sweep_figures(out: Path, rows: list[dict], param_names: list[str]) -> list[Path]:
+def sweep_figures(out: Path, rows: list[dict], param_names: list[str], task) -> list[Path]:
     """success_map.png (first two varied parameters), errors.png (distributions) and,
-    with several parameters, parameters.png (hold error against each)."""
+    with several parameters, parameters.png (hold error against each); task: the
+    scenario's Task, whose hold threshold is drawn."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -24,7 +33,7 @@ def sweep_figures(out: Path, rows: list[dict], param_names: list[str]) -> list[P
                      else r["hold_sideslip_rms_error_rad"] for r in rows], dtype=float)
     names = [n for n in param_names
              if all(isinstance(r.get(n), int | float) for r in rows)]
-    thr = SUCCESS_HOLD_SIDESLIP_RMS_RAD
+    thr = task.thresholds.hold_sideslip_rms_max_rad
     if names:
         fig, ax = plt.subplots(figsize=(6.4, 4.8))
         x = np.array([r[names[0]] for r in rows], dtype=float)
@@ -40,7 +49,8 @@ def sweep_figures(out: Path, rows: list[dict], param_names: list[str]) -> list[P
         ax.set_ylabel(names[1] if len(names) > 1 else "hold sideslip RMS error [rad]")
         if len(names) == 1:
             ax.axhline(thr, color="r", ls="--", lw=1)
-        ax.set_title(f"success {ok.sum()}/{ok.size} (o success, x failure)")
+        ax.set_title(f"{task.id}: success {ok.sum()}/{ok.size} (o success, x failure)"
+                     + _attribution_line(rows), fontsize=9)
         ax.legend(loc="best", fontsize=8)
         fig.tight_layout()
         fig.savefig(out / "success_map.png", dpi=110)

@@ -8,7 +8,7 @@ Because the task carries the scenario *text* (not a path) and the worker
 returns the files as bytes, a remote cluster needs no shared file system, and
 a local and a Dask run of the same sweep produce the same rows.
 
-Success of a run: drift_testbed.sweep.success.
+Success of a run: its scenario task's verdict (drift_testbed.tasks).
 
 Determinism: a run depends only on (scenario text, overrides, seed); the
 MuJoCo plant and the NMPC are deterministic and the noise comes from the
@@ -26,6 +26,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from controller.errors import ConfigError
+from drift_testbed.sweep import oracle as oracle_mod
 from drift_testbed.sweep.execute import (
     build_scenario,
     dask_results,
@@ -35,7 +36,6 @@ from drift_testbed.sweep.execute import (
 from drift_testbed.sweep.plan import Vary, expand_all, plan_runs
 from drift_testbed.sweep.plots import sweep_figures
 from drift_testbed.sweep.store import collect_rows, read_run, store_run, write_results_csv
-from drift_testbed.sweep.success import SUCCESS_HOLD_SIDESLIP_RMS_RAD
 from drift_testbed.sweep.summary import summarise
 
 # --- the sweep -----------------------------------------------------------------------------
@@ -54,10 +54,12 @@ def run_sweep(scenario_path: Path, varies: list[Vary], out: Path, *,
               base_overrides: list[str] | None = None, samples: int | None = None,
               seed: int | None = None, workers: int | None = None,
               scheduler: str | None = None, plots: bool = True, sweep_plots: bool = True,
-              record_failures: bool = False, plant: str | None = None,
+              record_failures: bool = False, plant: str | None = None, oracle: bool = False,
               progress: Callable[[float, str], None] | None = None) -> SweepOutcome:
     """Plan, execute (resuming: finished runs in out/runs are reused), collect, summarise.
-    `plant` runs the scenario on another registered plant (as `run --plant`)."""
+    `plant` runs the scenario on another registered plant (as `run --plant`); `oracle`
+    runs each failed draw again with the model told the truth and classes the failure
+    (drift_testbed.sweep.oracle)."""
     base_overrides = list(base_overrides or [])
     text = scenario_path.read_text()
     source = str(scenario_path)
@@ -84,7 +86,8 @@ def run_sweep(scenario_path: Path, varies: list[Vary], out: Path, *,
     spec = {"scenario": source, "scenario_name": nominal.name,
             "plant": nominal.plant_name, "vary": [dataclasses.asdict(v) for v in varies],
             "set": base_overrides, "samples": samples, "seed": seed,
-            "success_hold_sideslip_rms_rad": SUCCESS_HOLD_SIDESLIP_RMS_RAD,
+            "task": nominal.task.id,
+            "thresholds": dataclasses.asdict(nominal.task.thresholds),
             "runs": len(plans)}
     write_json(out / "sweep.json", spec)
 
@@ -114,12 +117,31 @@ def run_sweep(scenario_path: Path, varies: list[Vary], out: Path, *,
     lost, interrupted = execute_tasks(tasks, by_id, runs_dir, workers=workers,
                                       scheduler=scheduler, on_stored=stored)
     rows = collect_rows(out, plans)
+    extra: list[str] = []
+    attribution = None
+    if oracle and not interrupted:
+        told = oracle_mod.oracle_plans(plans, rows, text, spec_of_plant, nominal.vehicle)
+        for p in told:  # a bad oracle override is one line before any oracle work
+            build_scenario(text, source, list(p.overrides), plant)
+        left = [p for p in told if not (runs_dir / p.run_id / "run.json").is_file()]
+        report(f", {len(left)} oracle runs" if left else "")
+        more_lost, interrupted = execute_tasks(
+            [{"run_id": p.run_id, "scenario_text": text, "scenario_source": source,
+              "overrides": list(p.overrides), "plant": plant, "plots": False, "record": False}
+             for p in left], {p.run_id: p for p in told}, runs_dir, workers=workers,
+            scheduler=scheduler)
+        lost += more_lost
+        oracle_mod.attribute(rows, plans, told, collect_rows(out, told))
+        attribution = oracle_mod.summary(rows)
+        extra = ["oracle_success", "failure_class"]
     names = [v.name for v in expand_all(varies, spec_of_plant)]
-    write_results_csv(out / "results.csv", rows, names)
-    summary = summarise(rows, names, len(plans))
+    write_results_csv(out / "results.csv", rows, names, extra)
+    summary = summarise(rows, names, len(plans), nominal.task)
+    if attribution is not None:
+        summary["attribution"] = attribution
     write_json(out / "summary.json", summary)
     if sweep_plots and rows:
-        sweep_figures(out, rows, names)
+        sweep_figures(out, rows, names, nominal.task)
     return SweepOutcome(rows, finished - len(done), len(done), lost, interrupted, summary)
 
 

@@ -9,17 +9,14 @@ import shutil
 from pathlib import Path
 
 from drift_testbed.outputs import write_json
+from drift_testbed.tasks.api import verdict_of
+from drift_testbed.tasks.drift import ROW_FIELDS, metrics_row
 
 # metrics.json fields copied into results.csv, in this order
-METRIC_COLUMNS = [
-    "spun_out", "sideslip_rms_error_rad", "speed_rms_error_mps",
-    "hold_sideslip_rms_error_rad", "hold_speed_rms_error_mps", "activated_at_s",
-    "deactivated_at_s", "qp_failures", "activations", "max_abs_sideslip_rad",
-    "final_abs_sideslip_rad", "real_time_factor", "wall_time_s",
-]
+METRIC_COLUMNS = list(ROW_FIELDS)
 TIMING_COLUMNS = {"real_time_factor", "wall_time_s"}
-DETERMINISTIC_COLUMNS = ["run_id", "seed", "success", "failure_reason", "error"] + [
-    c for c in METRIC_COLUMNS if c not in TIMING_COLUMNS]
+DETERMINISTIC_COLUMNS = ["run_id", "seed", "success", "failure_reason", "failed_criteria",
+                         "error"] + [c for c in METRIC_COLUMNS if c not in TIMING_COLUMNS]
 
 
 def store_run(runs_dir: Path, plan, res: dict) -> None:
@@ -33,12 +30,13 @@ def store_run(runs_dir: Path, plan, res: dict) -> None:
     for name, blob in res["files"].items():
         (tmp / name).write_bytes(blob)
     m = res["metrics"] or {}
+    verdict = verdict_of(m) or {}
     record = {"run_id": plan.run_id, "index": plan.index, "seed": plan.seed,
               "params": plan.params, "overrides": list(plan.overrides),
               "success": bool(res["success"]), "failure_reason": res["failure_reason"],
-              "error": res["error"],
-              "metrics": {c: ((m.get("nmpc") or {}).get("qp_failures") if c == "qp_failures"
-                              else m.get(c)) for c in METRIC_COLUMNS}}
+              "task": verdict.get("task"), "failed_criteria": verdict.get("failed", ["error"]),
+              "criteria": {c["name"]: c["passed"] for c in verdict.get("criteria", [])},
+              "error": res["error"], "metrics": metrics_row(m)}
     write_json(tmp / "run.json", record)
     shutil.rmtree(final, ignore_errors=True)
     os.replace(tmp, final)
@@ -56,20 +54,23 @@ def collect_rows(out: Path, plans: list) -> list[dict]:
             continue
         rec = json.loads(f.read_text())
         row = {"run_id": p.run_id, "index": p.index, "seed": p.seed, **p.params,
-               "success": rec["success"], "failure_reason": rec["failure_reason"]}
+               "success": rec["success"], "failure_reason": rec["failure_reason"],
+               "failed_criteria": ";".join(rec.get("failed_criteria", [])),
+               "criteria": rec.get("criteria", {})}
         row.update(rec["metrics"])
         row["error"] = rec["error"]
         rows.append(row)
     return rows
 
 
-def results_columns(param_names: list[str]) -> list[str]:
-    return (["run_id", "index", "seed", *param_names, "success", "failure_reason"]
-            + METRIC_COLUMNS + ["error"])
+def results_columns(param_names: list[str], extra: list[str] | None = None) -> list[str]:
+    return (["run_id", "index", "seed", *param_names, "success", "failure_reason",
+             "failed_criteria", *(extra or [])] + METRIC_COLUMNS + ["error"])
 
 
-def write_results_csv(path: Path, rows: list[dict], param_names: list[str]) -> None:
-    write_csv(path, rows, results_columns(param_names))
+def write_results_csv(path: Path, rows: list[dict], param_names: list[str],
+                      extra: list[str] | None = None) -> None:
+    write_csv(path, rows, results_columns(param_names, extra))
 
 
 def write_csv(path: Path, rows: list[dict], cols: list[str]) -> None:

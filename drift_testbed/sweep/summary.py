@@ -1,13 +1,13 @@
-"""summary.json of a sweep: success rate, failure reasons, per-criterion and
-per-parameter rates, error statistics, worst runs."""
+"""summary.json of a sweep: success rate, failed criteria, per-criterion and
+per-parameter rates, error statistics, worst runs. Success is each run's task verdict
+(drift_testbed.tasks)."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
-
-from drift_testbed.sweep.success import SUCCESS_HOLD_SIDESLIP_RMS_RAD
 
 # --- summary and plots ------------------------------------------------------------------
 
@@ -16,16 +16,16 @@ def _worst_key(r: dict):
     return (bool(r["success"]), -(hold if hold is not None else math.inf))
 
 
-def summarise(rows: list[dict], param_names: list[str], planned: int) -> dict:
+def summarise(rows: list[dict], param_names: list[str], planned: int, task) -> dict:
+    """task: the scenario's Task (its id and thresholds are the success definition)."""
     n = len(rows)
     ok = sum(bool(r["success"]) for r in rows)
+    # every failed criterion of every failed run (a run can fail several)
     reasons: dict[str, int] = {}
     for r in rows:
         if not r["success"]:
-            key = r["failure_reason"]
-            if key.startswith("hold beta RMS"):  # drop the run's number: one category
-                key = f"hold beta RMS > {SUCCESS_HOLD_SIDESLIP_RMS_RAD} rad"
-            reasons[key] = reasons.get(key, 0) + 1
+            for key in (r.get("failed_criteria") or "error").split(";"):
+                reasons[key] = reasons.get(key, 0) + 1
     worst = sorted(rows, key=_worst_key)[:5]
     per_param = {}
     for name in param_names:
@@ -36,10 +36,10 @@ def summarise(rows: list[dict], param_names: list[str], planned: int) -> dict:
     return {
         "runs_planned": planned, "runs_finished": n, "successes": ok,
         "success_rate": ok / n if n else None,
-        "success_definition": (f"activated, not spun out, hold beta RMS <= "
-                               f"{SUCCESS_HOLD_SIDESLIP_RMS_RAD} rad, deactivated, no "
-                               "controller abort / plant stop / error"),
-        "failure_reasons": reasons,
+        "task": task.id,
+        "success_definition": {"task": task.id,
+                               "thresholds": dataclasses.asdict(task.thresholds)},
+        "failed_criteria": dict(sorted(reasons.items(), key=lambda kv: -kv[1])),
         # each criterion on its own (not only the first one that failed), so a sweep
         # shows e.g. drifts held well but never handed back
         "criteria_pass_rate": _criteria_rates(rows),
@@ -53,21 +53,16 @@ def summarise(rows: list[dict], param_names: list[str], planned: int) -> dict:
 
 
 def _criteria_rates(rows: list[dict]) -> dict | None:
+    """Each verdict criterion's pass rate over the runs that were judged on it."""
     if not rows:
         return None
-    ran = [r for r in rows if not r.get("error")]
-
-    def rate(test) -> float | None:
-        return sum(bool(test(r)) for r in ran) / len(ran) if ran else None
-
-    hold_ok = SUCCESS_HOLD_SIDESLIP_RMS_RAD
-    return {
-        "activated": rate(lambda r: r["activated_at_s"] is not None),
-        "not_spun_out": rate(lambda r: not r["spun_out"]),
-        "hold_within_threshold": rate(lambda r: r["hold_sideslip_rms_error_rad"] is not None
-                                      and r["hold_sideslip_rms_error_rad"] <= hold_ok),
-        "deactivated": rate(lambda r: r["deactivated_at_s"] is not None),
-    }
+    counts: dict[str, list[int]] = {}
+    for r in rows:
+        for name, passed in (r.get("criteria") or {}).items():
+            c = counts.setdefault(name, [0, 0])
+            c[0] += bool(passed)
+            c[1] += 1
+    return {name: k / n for name, (k, n) in counts.items()}
 
 
 def _success_by_value(rows: list[dict], name: str) -> list[dict]:

@@ -9,9 +9,12 @@ the tyres change):
   test compares against (lambda r_ss,max depends on the pedal through F_xr): the pedal is
   floored between those two samples, so the throttle applied during the last driver
   sample (still the approach throttle) is not the one the figure is about.
-- phase_plane_hold.png (Fig. 4b): the middle of the first hold window (metrics
-  hold_windows_s: the driver's steering constant while the controller is active), with
-  the applied steering and throttle of that sample frozen.
+- phase_plane_hold.png (Fig. 4b): the middle of the first scored hold window (the
+  driver's steady request, metrics hold_windows_s) once the controller has been active for
+  the settling time, with the applied steering and throttle of that sample frozen.
+The time history also shows what the task judged (drift_testbed.tasks): the verdict in
+the title, the scored windows with their steadiness spreads, the initiation's yaw peak
+and settling time, and the recovery from the centred wheel to the hand-back.
 What each phase plane shows (instant, inputs, state, threshold, equilibria) is also
 written to figures.json, so sentences about the figures can be checked after a re-run.
 """
@@ -27,6 +30,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.ticker import AutoMinorLocator, MaxNLocator  # noqa: E402
+
+from drift_testbed.experiments.metrics import request_spans, scored_windows  # noqa: E402
 
 DPI = 110
 ACTIVE_SHADE = {"color": "tab:green", "alpha": 0.12, "lw": 0}
@@ -154,10 +159,11 @@ def phase_plane_figure(path: Path, portrait, state=None, title: str = "", trajec
     plt.close(fig)
 
 
-def time_history_figure(path: Path, rec, title: str, marks=()) -> None:
+def time_history_figure(path: Path, rec, title: str, marks=(), metrics=None) -> None:
     """Fig. 3-like: V/V_ref, beta/beta_ref, r, steering and throttle; active shaded.
     marks: (time, label) drawn as vertical lines in every panel (the phase-plane
-    instants)."""
+    instants); metrics: a drift run's metrics.json, whose verdict, scored windows,
+    initiation and recovery are drawn (draw_judged)."""
     t = rec.column("time_s")
     active = rec.column("active")
     fig, axes = plt.subplots(5, 1, figsize=(11, 12), sharex=True)
@@ -189,7 +195,11 @@ def time_history_figure(path: Path, rec, title: str, marks=()) -> None:
         ax.set_ylabel(ylabel)
         _style_axis(ax)
         _legend_right(ax)
-    axes[-1].set_xlabel("time [s]   (green: the controller has authority)")
+    xlabel = "time [s]   (green: the controller has authority"
+    if metrics is not None:
+        title = draw_judged(axes, rec, metrics, title)
+        xlabel += "; grey: the scored hold windows"
+    axes[-1].set_xlabel(xlabel + ")")
     if len(t) > 1 and t[-1] > t[0]:
         axes[-1].set_xlim(t[0], t[-1])
     fig.suptitle(title)
@@ -197,6 +207,86 @@ def time_history_figure(path: Path, rec, title: str, marks=()) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=DPI)
     plt.close(fig)
+
+
+JUDGED_SHADE = {"color": "0.5", "alpha": 0.13, "lw": 0}
+FAIL_COLOR, PASS_COLOR = "tab:red", "0.2"
+
+
+def draw_judged(axes, rec, metrics: dict, title: str) -> str:
+    """What the drift task judged, on the time history's five panels (V, beta, r, wheel,
+    throttle): each scored window shaded, with its 5-95 % wheel and throttle spreads (red
+    where over the threshold); the initiation's yaw-rate peak and settling time; the
+    recovery from the centred wheel to the hand-back. Returns the title with the verdict."""
+    verdict = metrics.get("verdict") or {}
+    limits = {c["name"]: c for c in verdict.get("criteria", [])}
+    _v_ax, beta_ax, r_ax, steer_ax, thr_ax = axes
+
+    def colour(name):
+        c = limits.get(name)
+        return FAIL_COLOR if c is not None and not c["passed"] else PASS_COLOR
+
+    for w in (metrics.get("steadiness") or {}).get("windows", []):
+        lo, hi = w["start_s"], w["end_s"]
+        for ax in axes:
+            ax.axvspan(lo, hi, **JUDGED_SHADE)
+        mid = 0.5 * (lo + hi)
+        for ax, key, fmt, name in (
+                (steer_ax, "steer_spread_rad", "{:.1f} rad", "steer_spread_rad"),
+                (thr_ax, "throttle_spread_pct", "{:.0f} %", "throttle_spread_pct")):
+            if w.get(key) is None:
+                continue
+            limit = limits.get(name, {}).get("threshold")
+            red = limit is not None and w[key] > limit
+            ax.annotate(f"spread {fmt.format(w[key])}", (mid, 0.97),
+                        xycoords=("data", "axes fraction"), ha="center", va="top",
+                        fontsize=7, color=FAIL_COLOR if red else PASS_COLOR)
+    init = metrics.get("initiation") or {}
+    t = rec.column("time_s")
+    if init.get("yaw_rate_peak_radps") is not None and init.get("start_s") is not None:
+        r = np.abs(rec.column("yaw_rate_radps"))
+        lo = init["start_s"]
+        first = (metrics.get("hold_windows_s") or [[lo, lo]])[0][0]
+        sel = np.flatnonzero((t >= lo) & (t <= max(first, lo)))
+        if sel.size:
+            k = sel[np.argmax(r[sel])]
+            y = rec.column("yaw_rate_radps")[k]
+            r_ax.plot(t[k], y, "v", color=colour("yaw_rate_overshoot_ratio"), ms=6)
+            ratio = init.get("yaw_rate_overshoot_ratio")
+            if ratio is not None:
+                r_ax.annotate(f"{ratio:.2f} x steady", (t[k], y), xytext=(6, 0),
+                              textcoords="offset points", fontsize=7, va="center",
+                              color=colour("yaw_rate_overshoot_ratio"))
+    if init.get("settling_time_s") is not None:
+        ts = init["start_s"] + init["settling_time_s"]
+        beta_ax.axvline(ts, color=colour("settling_time_s"), ls="--", lw=0.8)
+        beta_ax.annotate(f"settled {init['settling_time_s']:.1f} s", (ts, 0.03),
+                         xycoords=("data", "axes fraction"), xytext=(3, 0),
+                         textcoords="offset points", fontsize=7,
+                         color=colour("settling_time_s"))
+    rec_m = metrics.get("recovery") or {}
+    if rec_m.get("wheel_centred_at_s") is not None and rec_m.get("handed_back_at_s") is not None:
+        a, b = rec_m["wheel_centred_at_s"], rec_m["handed_back_at_s"]
+        steer_ax.annotate("", (b, 0.08), (a, 0.08), xycoords=("data", "axes fraction"),
+                          arrowprops={"arrowstyle": "->", "color": colour("recovery_time_s")})
+        steer_ax.annotate(f"recovery {rec_m['recovery_time_s']:.1f} s", (b, 0.08),
+                          xycoords=("data", "axes fraction"), xytext=(3, 0),
+                          textcoords="offset points", fontsize=7, va="center",
+                          color=colour("recovery_time_s"))
+    if not verdict:
+        return title
+    head = f"{verdict['task']}: " + ("pass" if verdict["passed"] else "FAIL")
+    failed = [c["text"] for c in verdict.get("criteria", []) if not c["passed"]]
+    if failed:
+        lines, line = [], ""
+        for part in failed:  # wrap the reasons, the title stays inside the figure
+            if line and len(line) + len(part) > 110:
+                lines.append(line)
+                line = ""
+            line = f"{line}; {part}" if line else part
+        lines.append(line)
+        head += "\n" + "\n".join(lines)
+    return f"{title}  ({head})" if not failed else f"{title}\n{head}"
 
 
 # --- the phase-plane instants of a drift run --------------------------------------------------
@@ -211,8 +301,6 @@ def activation_index(rec) -> int | None:
 def phase_plane_instants(rec, scenario) -> list[dict]:
     """The instants of Fig. 4a and 4b in this run: [{figure, file, index, time_s, steer,
     throttle, why}] (4a absent if the controller never activated, 4b if it never held)."""
-    from drift_testbed.experiments.metrics import hold_windows
-
     t = rec.column("time_s")
     out = []
     i_act = activation_index(rec)
@@ -227,7 +315,12 @@ def phase_plane_instants(rec, scenario) -> list[dict]:
     if i_act is not None:
         mode = rec.column("mode") if "mode" in rec.columns else rec.column("active")
         on = np.flatnonzero(mode > 0)
-        windows = hold_windows(scenario, (float(t[on[0]]), float(t[on[-1]])))
+        t_on, t_off = float(t[on[0]]), float(t[on[-1]])
+        sup = scenario.supervisor
+        spans = request_spans(scenario.driver, sup.deactivation_steer_tol_rad,
+                              sup.full_throttle_pct, t_off)
+        # the drift as the controller holds it: the request while it is active, settled
+        windows = scored_windows([(max(a, t_on), min(b, t_off)) for a, b in spans], t_off)
         if windows:
             tm = 0.5 * (windows[0][0] + windows[0][1])
             i = int(np.argmin(np.abs(t - tm)))
@@ -275,14 +368,16 @@ def phase_plane_at_instant(rec, instant: dict, vehicle, activation_lambda: float
     return portrait, state, trajectory, target, facts
 
 
-def drift_figures(out: Path, scenario, rec, plant_label: str) -> list[Path]:
-    """time_history.png and the phase planes; figures.json says what the phase planes show."""
+def drift_figures(out: Path, scenario, rec, metrics: dict) -> list[Path]:
+    """time_history.png (with what the task judged) and the phase planes; figures.json says
+    what the phase planes show."""
     from drift_testbed.outputs import write_json
 
     instants = phase_plane_instants(rec, scenario)
     paths = [out / "time_history.png"]
-    time_history_figure(paths[0], rec, f"{scenario.name} on {plant_label}",
-                        marks=[(p["time_s"], f"Fig. 4{p['figure'][-1]}") for p in instants])
+    time_history_figure(paths[0], rec, f"{scenario.name} on {metrics['plant']}",
+                        marks=[(p["time_s"], f"Fig. 4{p['figure'][-1]}") for p in instants],
+                        metrics=metrics)
     facts = []
     for instant in instants:
         portrait, state, trajectory, target, fact = phase_plane_at_instant(

@@ -2,9 +2,9 @@
 
 Left: a chase camera over a top-down camera, both following the car (they track a
 Pinhole posed from the run, see cameras.py), and a tab group (events first, then the
-NMPC and wheel diagnostics). Middle and right: the five time series of the paper's
-Fig. 3 (speed, sideslip, yaw rate; steering, throttle) on one shared time axis, and the
-phase plane. The viewer's own side panels start collapsed.
+task's verdict, the event log, the NMPC and wheel diagnostics). Middle and right: the
+five time series of the paper's Fig. 3 (speed, sideslip, yaw rate; steering, throttle)
+on one shared time axis, and the phase plane. The viewer's own side panels start collapsed.
 
 Legends are off (they covered a third of each plot): each view's title names its lines
 and their colours, which are fixed in common.SERIES. Plot backgrounds are white in both
@@ -20,6 +20,7 @@ from drift_testbed.viz.rerun.common import (
     SLIP_SERIES,
     TIMELINE,
     TOP_CAMERA,
+    VERDICT,
 )
 from drift_testbed.viz.rerun.phase import VIEW_BOUNDS
 
@@ -83,6 +84,7 @@ def blueprint(wheels=("fl", "fr", "rl", "rr")):
         origin="phase_plane", background=WHITE,
         visual_bounds=rrb.VisualBounds2D(x_range=[x0, x1], y_range=[y0, y1]))
     event_list = rrb.TextDocumentView(name="events", origin=EVENT_LIST)
+    verdict = rrb.TextDocumentView(name="verdict", origin=VERDICT)
     log = rrb.TextLogView(
         name="event log", origin="events",
         columns=rrb.TextLogColumns(
@@ -90,7 +92,7 @@ def blueprint(wheels=("fl", "fr", "rl", "rr")):
             text_log_columns=[rrb.encodings.TextLogColumn("LogLevel"),
                               rrb.encodings.TextLogColumn("Body"),
                               rrb.encodings.TextLogColumn("EntityPath", visible=False)]))
-    tabs = [event_list, log] + [ts(n, o) for n, o in DIAGNOSTIC_SERIES]
+    tabs = [event_list, verdict, log] + [ts(n, o) for n, o in DIAGNOSTIC_SERIES]
     if wheels:
         legend = wheel_legend(wheels)
         tabs += [ts(f"{WHEEL_TITLES[g]}: {legend}", g) for g, _f, _u in SLIP_SERIES]

@@ -41,6 +41,7 @@ PLAN_RADIUS = -2.0
 # them (a view tracks a camera entity exactly; a Transform3D-only entity is not followed).
 CHASE_CAMERA = "world/cameras/chase"
 EVENT_LIST = "event_list"  # the events as one markdown document (wraps long lines)
+VERDICT = "verdict"  # the task's verdict as a markdown table, logged once at the end
 TOP_CAMERA = "world/cameras/top"
 CHASE_BACK_M = 10.5  # behind the CoG, along the velocity
 CHASE_UP_M = 5.5

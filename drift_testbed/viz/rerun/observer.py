@@ -17,6 +17,7 @@ import numpy as np
 
 from controller.errors import ConfigError
 from drift_testbed.sim.observer import RunObserver
+from drift_testbed.tasks.api import verdict_markdown, verdict_of
 from drift_testbed.viz.rerun.blueprint import blueprint
 from drift_testbed.viz.rerun.cameras import camera_poses
 from drift_testbed.viz.rerun.common import (
@@ -43,6 +44,7 @@ from drift_testbed.viz.rerun.common import (
     TRAIL_RADIUS,
     TRAIL_Z_M,
     VELOCITY_ARROW_S,
+    VERDICT,
     WHEEL_TOP_LIFT_M,
     import_rerun,
     to_float,
@@ -221,6 +223,21 @@ class RerunObserver(RunObserver):
         head = [f"({skipped} earlier events in the log tab)"] if skipped else []
         self.rec.log(EVENT_LIST, rr.TextDocument("\n".join(head + lines),
                                                  media_type=rr.MediaType.MARKDOWN))
+
+    @_guarded
+    def on_result(self, metrics: dict) -> None:
+        """The verdict: a line in the events at the run's last sample, and its table in the
+        "verdict" document (static: it reads the same wherever the time cursor is)."""
+        verdict = verdict_of(metrics)
+        if verdict is None:
+            return
+        end = float(metrics.get("sim_duration_s") or 0.0)
+        line = (f"verdict {verdict['task']}: pass" if verdict["passed"]
+                else f"verdict {verdict['task']}: FAIL ({verdict['reason']})")
+        self._log_event(end, line, "info" if verdict["passed"] else "warn")
+        self.rec.log(VERDICT, self.rr.TextDocument(verdict_markdown(verdict),
+                                                   media_type=self.rr.MediaType.MARKDOWN),
+                     static=True)
 
     @_guarded
     def on_end(self) -> None:

@@ -126,6 +126,7 @@ def replay(run_dir: str | Path, rrd_path: str | Path, scene_every: int = DEFAULT
         plan, plan_times = plans.get(k, (None, None))
         obs.on_step(row, plant, ControlOutput(0.0, 0.0, 0.0, 0.0, mode=mode, plan=plan,
                                               plan_times_s=plan_times))
+    obs.on_result(metrics)
     obs.on_end()
     if obs.failed:
         raise ConfigError(f"replay: writing {rrd_path} failed: {obs.failed}")
