@@ -46,6 +46,7 @@ def check_fields(obj) -> None:
 
 
 def require(cond: bool, obj, field: str, message: str) -> None:
+    """Raise ConfigError "Class.field: message" unless cond (a settings check)."""
     if not cond:
         raise ConfigError(f"{type(obj).__name__}.{field}: {message}")
 

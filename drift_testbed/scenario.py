@@ -27,7 +27,7 @@ from controller.validation import check_fields, require, require_range, short_re
 from controller.vehicle import VehicleParams
 from drift_testbed.config import apply_overrides, build, parse_toml, read_text_file
 from drift_testbed.controllers.registry import DEFAULT_CONTROLLER, get_controller_spec
-from drift_testbed.plants.registry import get_plant_spec
+from drift_testbed.plants.registry import get_plant_spec, not_modelled
 from drift_testbed.resources import scenarios_dir
 
 KINDS = ("convergence", "drift")
@@ -288,6 +288,7 @@ def scenario_from_dict(data: dict, source: str) -> Scenario:
         plant_spec = get_plant_spec(plant_name)
     except ConfigError as exc:
         raise ConfigError(f"{where}: plant.type: {exc}") from None
+    check_plant_fields(plant_spec, plant_data, where)
     plant = build(plant_spec.params_class, plant_data, f"{where}: plant")
     # the controller's own defaults (e.g. "paper"), under what the scenario says
     defaults = get_controller_spec(run.controller).settings_defaults
@@ -333,6 +334,16 @@ def scenario_from_dict(data: dict, source: str) -> Scenario:
                     source=source)
 
 
+def check_plant_fields(spec, plant_data: dict, where: str) -> None:
+    """A [plant] field the plant does not model (a shared CommonPlantParams field it
+    inherits but ignores, PlantSpec.unmodelled_fields) is refused: a study must not
+    vary what the plant ignores. Fields it has not at all are refused by build()."""
+    unmodelled = spec.unmodelled_fields()
+    for key in plant_data:
+        if key in unmodelled:
+            raise ConfigError(f"{where}: plant.{key}: {not_modelled(spec, key)}")
+
+
 def check_time_base(sample_time_s: float, plant_step_s: float, where: str) -> None:
     """The controller samples every whole number (>= 1) of plant steps: rounding would let
     the plant clock drift from the controller clock, and a sample shorter than a plant
@@ -367,16 +378,22 @@ def resolve(name_or_path: str) -> Path:
 
 
 def switch_plant(data: dict, plant_name: str) -> tuple[dict, list[str]]:
-    """The scenario dict on another registered plant: [plant] fields that plant also has
-    are kept, the others dropped (returned, so the caller can say so)."""
+    """The scenario dict on another registered plant: [plant] fields that plant models
+    are kept, the others dropped (returned, so the caller can say so: switch_note)."""
     spec = get_plant_spec(plant_name)
-    known = {f.name for f in dataclasses.fields(spec.params_class)}
+    known = set(spec.modelled_fields())
     old = data.get("plant", {})
     if not isinstance(old, dict):
         raise ConfigError(f"plant: expected a table, got {short_repr(old)}")
     kept = {k: v for k, v in old.items() if k in known}
     dropped = sorted(k for k in old if k not in known and k != "type")
     return {**data, "plant": {"type": plant_name, **kept}}, dropped
+
+
+def switch_note(plant_name: str, dropped: list[str]) -> str:
+    """What `--plant NAME` tells the user about the fields switch_plant dropped."""
+    return (f"--plant {plant_name}: dropped [plant] fields it does not model: "
+            f"{', '.join(dropped)}")
 
 
 def parse_scenario_text(text: str, source: str) -> dict:
@@ -400,8 +417,7 @@ def load(name_or_path: str, overrides: list[str] | None = None, *, plant: str | 
         except ConfigError as exc:
             raise ConfigError(f"{path}: {exc}") from None
         if dropped and notes is not None:
-            notes.append(f"--plant {plant}: dropped [plant] fields it does not have: "
-                         f"{', '.join(dropped)}")
+            notes.append(switch_note(plant, dropped))
     if controller is not None:
         data = {**data, "controller": controller}
     data = apply_overrides(data, overrides or [])

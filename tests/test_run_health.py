@@ -4,6 +4,7 @@ broken folder in one line."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -38,10 +39,11 @@ class _StoppingPlant(SingleTrackPlant):
 
 @pytest.fixture
 def stopping_plant(monkeypatch):
-    specs = dict(registry._specs())
-    base = specs["single-track"]
-    specs["stopping"] = registry.PlantSpec("stopping", _StoppingPlant, base.params_class)
-    monkeypatch.setattr(registry, "_specs", lambda: specs)
+    group = registry.plant_group()
+    base = group.loaded["single-track"]
+    stopping = dataclasses.replace(base, name="stopping", plant_class=_StoppingPlant)
+    extended = dataclasses.replace(group, loaded={**group.loaded, "stopping": stopping})
+    monkeypatch.setattr(registry, "plant_group", lambda: extended)
 
 
 def test_a_plant_that_stops_fails_the_run_with_its_reason(stopping_plant, tmp_path, capsys):

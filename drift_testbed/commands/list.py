@@ -1,11 +1,13 @@
 """`drift-testbed list [--plants | --controllers]`: built-in scenarios, registered plants
-or registered controllers."""
+or registered controllers (plug-ins that failed to load are listed as broken)."""
 
 from __future__ import annotations
 
-from drift_testbed.controllers.registry import controller_specs
-from drift_testbed.plants.registry import plant_specs
+from drift_testbed.controllers import registry as controller_registry
+from drift_testbed.plants import registry as plant_registry
 from drift_testbed.scenario import builtin_scenarios, read_scenario_file
+
+_INDENT = " " * 15
 
 
 def register(sub) -> None:
@@ -17,17 +19,36 @@ def register(sub) -> None:
     p.set_defaults(func=main)
 
 
+def _origin(group, name: str) -> str:
+    """'' for a built-in, else the plug-in's distribution."""
+    if group.built_in(name):
+        return ""
+    return f" [plug-in: {group.distributions.get(name) or 'unknown distribution'}]"
+
+
+def _broken(group) -> None:
+    for name, broken in sorted(group.broken.items()):
+        print(f"{name:14s} BROKEN: {broken.describe(group.what)}")
+
+
 def main(args) -> int:
     if args.plants:
-        for spec in plant_specs():
+        plants = plant_registry.plant_group()
+        for name, spec in sorted(plants.loaded.items()):
             caps = ", ".join(spec.capabilities.names()) or "-"
-            print(f"{spec.name:14s} {spec.description}")
-            print(f"{'':14s} capabilities: {caps}")
-            print(f"{'':14s} perturbations: {', '.join(spec.supported_perturbations())}")
+            print(f"{spec.name:14s} {spec.description}{_origin(plants, name)}")
+            print(f"{_INDENT}capabilities: {caps}")
+            print(f"{_INDENT}perturbations: {', '.join(spec.supported_perturbations()) or '-'}")
+            if spec.unmodelled_fields():
+                print(f"{_INDENT}does not model (refused): "
+                      f"{', '.join(spec.unmodelled_fields())}")
+        _broken(plants)
         return 0
     if args.controllers:
-        for spec in controller_specs():
-            print(f"{spec.name:14s} {spec.description}")
+        controllers = controller_registry.controller_group()
+        for name, spec in sorted(controllers.loaded.items()):
+            print(f"{spec.name:14s} {spec.description}{_origin(controllers, name)}")
+        _broken(controllers)
         return 0
     for name, path in builtin_scenarios().items():
         data = read_scenario_file(path)

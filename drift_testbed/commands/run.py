@@ -25,6 +25,8 @@ def register(sub) -> None:
     p.add_argument("--controller", default=None, metavar="NAME",
                    help="use another registered controller (drift-testbed list --controllers)")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    p.add_argument("--no-plots", action="store_true",
+                   help="skip the PNG figures (metrics, time series and states are written)")
     p.add_argument("--record", type=args_path, default=None, metavar="FILE.rrd",
                    help="write a Rerun recording (headless); convergence runs write one "
                         "file per initial state, FILE-<n>.rrd")
@@ -52,10 +54,12 @@ def main(args) -> int:
         from drift_testbed.experiments.convergence import run_convergence_scenario
 
         return run_convergence_scenario(sc, out, progress,
-                                        observer_factory=_observer_factory(args))
+                                        observer_factory=_observer_factory(args),
+                                        plots=not args.no_plots)
     from drift_testbed.experiments.drift import run_drift_scenario
 
-    return run_drift_scenario(sc, out, progress, observer=_observer(args, args.record))
+    return run_drift_scenario(sc, out, progress, observer=_observer(args, args.record),
+                              plots=not args.no_plots)
 
 
 def _observer(args, record):

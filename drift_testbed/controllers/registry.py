@@ -3,7 +3,8 @@ ControllerSpec whose build(scenario) returns a drift_testbed.controllers.Control
 
 A scenario picks one with the top-level key `controller = "NAME"` (default
 "assisted", the paper's supervisor + NMPC); `drift-testbed run --controller NAME`
-overrides it.
+overrides it. A plug-in that fails to load is left out with a warning; selecting it
+is one clear error (drift_testbed.entry_points).
 """
 
 from __future__ import annotations
@@ -12,9 +13,7 @@ import dataclasses
 import functools
 from collections.abc import Callable, Mapping
 
-from controller.errors import ConfigError
-from controller.validation import short_repr
-from drift_testbed.entry_points import load_group
+from drift_testbed.entry_points import Group, load_group
 
 ENTRY_POINT_GROUP = "drift_testbed.controllers"
 DEFAULT_CONTROLLER = "assisted"
@@ -38,24 +37,26 @@ class ControllerSpec:
 
 
 @functools.cache
-def _specs() -> dict[str, ControllerSpec]:
+def controller_group() -> Group:
+    """Every controller entry point, loaded once per process (Group.loaded, .broken)."""
     return load_group(ENTRY_POINT_GROUP, ControllerSpec, "controller")
 
 
 def controller_names() -> list[str]:
-    return sorted(_specs())
+    """The names of the controllers that loaded (a broken plug-in warns once)."""
+    group = controller_group()
+    group.warn_broken()
+    return sorted(group.loaded)
 
 
 def controller_specs() -> list[ControllerSpec]:
-    return [_specs()[n] for n in controller_names()]
+    return [controller_group().loaded[n] for n in controller_names()]
 
 
 def get_controller_spec(name: str) -> ControllerSpec:
-    specs = _specs()
-    if not isinstance(name, str) or name not in specs:
-        raise ConfigError(f"unknown controller {short_repr(name)} "
-                          f"(registered: {', '.join(sorted(specs))})")
-    return specs[name]
+    """The registered controller `name`; ConfigError (one line) if it is unknown, or is
+    a plug-in that failed to load."""
+    return controller_group().get(name)
 
 
 def build_controller(scenario):

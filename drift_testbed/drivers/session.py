@@ -79,8 +79,7 @@ def base_scenario_data(name_or_path: str, overrides: list[str], plant: str | Non
     if plant is not None:
         data, dropped = scenario_mod.switch_plant(data, plant)
         if dropped:
-            notes.append(f"--plant {plant}: dropped [plant] fields it does not have: "
-                         f"{', '.join(dropped)}")
+            notes.append(scenario_mod.switch_note(plant, dropped))
     if controller is not None:
         data = {**data, "controller": controller}
     return apply_overrides(data, overrides), str(path)

@@ -147,9 +147,8 @@ def convergence_metrics(scenario: Scenario, runs: list, eq, wall: float) -> dict
     }
 
 
-def write_convergence_outputs(out: Path, scenario, runs, metrics: dict) -> list[Path]:
-    from drift_testbed.viz.plots import convergence_figure
-
+def write_convergence_outputs(out: Path, scenario, runs, metrics: dict,
+                              plots: bool = True) -> list[Path]:
     out.mkdir(parents=True, exist_ok=True)
     write_json(out / "metrics.json", metrics)
     written = [out / "metrics.json"]
@@ -160,7 +159,9 @@ def write_convergence_outputs(out: Path, scenario, runs, metrics: dict) -> list[
         for r in runs:
             r.recorder.write_rows(w, lead=[r.name])
     written.append(csv_path)
-    if runs:
+    if runs and plots:
+        from drift_testbed.viz.plots import convergence_figure
+
         convergence_figure(runs, metrics["equilibrium"], out / "convergence.png",
                            scenario.vehicle.steering_ratio)
         written.append(out / "convergence.png")
@@ -168,11 +169,11 @@ def write_convergence_outputs(out: Path, scenario, runs, metrics: dict) -> list[
 
 
 def run_convergence_scenario(scenario: Scenario, out: Path, progress=None,
-                             observer_factory=None) -> int:
+                             observer_factory=None, plots: bool = True) -> int:
     """`drift-testbed run` for kind = "convergence"; returns the exit code."""
     runs: list = []
     metrics = run_convergence(scenario, runs, progress, observer_factory)
-    write_convergence_outputs(out, scenario, runs, metrics)
+    write_convergence_outputs(out, scenario, runs, metrics, plots=plots)
     if metrics["termination"] == Termination.INTERRUPTED.value:
         print(f"interrupted: kept {len(runs)} run(s) in {out}", file=sys.stderr)
         return 130
@@ -183,5 +184,5 @@ def run_convergence_scenario(scenario: Scenario, out: Path, progress=None,
         state = f"converged at {ttc:.2f} s" if r["converged"] else (
             f"NOT converged ({r['error'] or 'outside tolerance at the end'})")
         print(f"{r['name']:28s} {state}")
-    print(f"wrote {out}/metrics.json, timeseries.csv, convergence.png")
+    print(f"wrote {out}/metrics.json, timeseries.csv" + (", convergence.png" if plots else ""))
     return 0

@@ -115,10 +115,10 @@ def plant_record(scenario: Scenario) -> dict:
 
 
 def run_drift_scenario(scenario: Scenario, out: Path, progress=None,
-                       observer: RunObserver | None = None) -> int:
+                       observer: RunObserver | None = None, plots: bool = True) -> int:
     """`drift-testbed run` for kind = "drift": run, write, report; returns the exit code."""
     result = run_drift(scenario, observer=observer, progress=progress)
-    write_drift_outputs(out, scenario, result)
+    write_drift_outputs(out, scenario, result, plots=plots)
     m = result.metrics
     if result.interrupted:
         print(f"interrupted at t = {m['sim_duration_s']:.2f} s: files written so far are in "
@@ -135,7 +135,8 @@ def run_drift_scenario(scenario: Scenario, out: Path, progress=None,
           f"{m['activations']}, spun out {m['spun_out']}, "
           f"hold beta RMS error {'-' if hold is None else f'{hold:.4f} rad'}, "
           f"QP failures {qp}, real-time factor {m['real_time_factor']:.1f}")
-    print(f"wrote {out}/metrics.json, timeseries.csv, states.npz, plant.json and plots")
+    print(f"wrote {out}/metrics.json, timeseries.csv, states.npz, plant.json"
+          + (" and plots" if plots else ""))
     code, reason = run_health(m)
     if reason:
         print(f"drift-testbed run: run failed: {reason}", file=sys.stderr)

@@ -15,7 +15,10 @@ Every plant has the same constructor signature, so the registry
 - seed: the run's seed (noise and any other randomness come from it only).
 
 Optional abilities are declared, not probed: `capabilities` says which of the
-optional methods below a plant implements.
+optional methods below a plant implements, and whether it applies the shared friction
+step. Together with its PlantSpec's perturbations this is the one declaration of what
+the plant models: the [plant] fields it accepts are derived from it
+(drift_testbed.plants.registry.PlantSpec.modelled_fields).
 """
 
 from __future__ import annotations
@@ -86,18 +89,24 @@ class WheelData:
 
 @dataclasses.dataclass(frozen=True)
 class PlantCapabilities:
-    """Optional abilities of a plant class (the methods it implements beyond `Plant`).
+    """Optional abilities of a plant class (the methods it implements beyond `Plant`,
+    and the road change it models).
 
     | field | meaning |
     | --- | --- |
     | mjcf_geometry | `mj_model` (a compiled MjModel) and `qpos()`: the car is drawn in 3D |
     | wheel_data | `wheel_data()` -> WheelData: per-wheel slips, loads and forces |
     | contact_coverage | `contact_coverage()` -> {wheel: share of plant steps in road contact} |
+    | friction_step | it applies CommonPlantParams' friction step (friction_step_time_s, _scale) |
+
+    The friction step is a road whose mu changes during the run
+    (drift_testbed.plants.FrictionStep); a plant without it refuses those two fields.
     """
 
     mjcf_geometry: bool = False
     wheel_data: bool = False
     contact_coverage: bool = False
+    friction_step: bool = False
 
     def names(self) -> list[str]:
         return [f.name for f in dataclasses.fields(self) if getattr(self, f.name)]

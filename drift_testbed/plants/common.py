@@ -1,9 +1,16 @@
-"""Settings every built-in plant shares: the named perturbations of a robustness study.
+"""Settings every built-in plant shares (the named perturbations of a robustness study)
+and the helpers a plant uses to implement them.
 
 A plant's own settings dataclass subclasses CommonPlantParams, so a perturbation
 (drift_testbed.plants.perturbations) means the same on every plant that declares
 it, with the same names, units and bounds, and `drift-testbed run SCENARIO
---plant NAME` can carry these fields over from one plant to another.
+--plant NAME` can carry these fields over from one plant to another. Subclassing
+gives a class every field; the plant declares which of them it models (its
+PlantSpec's perturbations and its capabilities.friction_step), and the others are
+refused (drift_testbed.plants.registry.PlantSpec.modelled_fields).
+
+Helpers (exported from drift_testbed.plants): FrictionStep and after_friction_step
+for the friction step, finite_command for apply(); the sensor is in sensors.py.
 """
 
 from __future__ import annotations
@@ -76,30 +83,50 @@ class CommonPlantParams:
                 "friction_step_scale", "needs friction_step_time_s (when the step happens)")
 
 
+#: the two fields of the friction step (capability PlantCapabilities.friction_step)
+FRICTION_STEP_FIELDS = ("friction_step_time_s", "friction_step_scale")
+
+
 def common_fields() -> list[str]:
+    """The names of the CommonPlantParams fields, in their order."""
     return [f.name for f in dataclasses.fields(CommonPlantParams)]
 
 
 def after_friction_step(params):
-    """The params the plant runs on after its friction step: friction_scale x the step's
-    factor (every tyre; the axle factors unchanged), no step left."""
+    """The params the plant runs on after its friction step.
+
+    params: a CommonPlantParams (or subclass). Returns a copy with friction_scale
+    multiplied by friction_step_scale (capped at 3, the field's bound; every tyre, the
+    axle factors unchanged) and no step left (friction_step_time_s None, scale 1). A
+    plant that builds its model from params builds a second one from this at
+    construction and switches to it when FrictionStep.due() says so."""
     return dataclasses.replace(params, friction_scale=min(
         3.0, params.friction_scale * params.friction_step_scale),
         friction_step_time_s=None, friction_step_scale=1.0)
 
 
 class FrictionStep:
-    """When a plant's friction step is due (CommonPlantParams.friction_step_*)."""
+    """When a plant's friction step is due (CommonPlantParams.friction_step_*).
+
+    Use: build it from the params in __init__, call reset() in the plant's reset() (the
+    road is restored: the step happens again in the next run) and, at the start of
+    step(), `if self._friction_step.due(self.time_s):` switch to the stepped road
+    (mu x params.friction_step_scale on every tyre, e.g. through after_friction_step).
+    The loop steps the plant once per controller sample, so the step takes effect at
+    the first sample at or after friction_step_time_s. `done` is True when no step is
+    left (also when the params have none)."""
 
     def __init__(self, params):
         self.time_s = params.friction_step_time_s
         self.done = self.time_s is None
 
     def reset(self) -> None:
+        """Arm the step again (the plant's reset restores the original road)."""
         self.done = self.time_s is None
 
     def due(self, time_s: float) -> bool:
-        """True once, at the first call at or after the step time."""
+        """True once, at the first call at or after the step time (1 ns tolerance for
+        times summed from plant steps); False before, after and without a step."""
         if self.done or time_s < self.time_s - 1e-9:
             return False
         self.done = True
@@ -107,8 +134,12 @@ class FrictionStep:
 
 
 def finite_command(plant: str, road_wheel_angle_rad, throttle_pct) -> tuple[float, float]:
-    """(delta, tau) as floats; a NaN or infinite command raises StateError in apply(),
-    where it came in, instead of surfacing as a non-finite state a step later."""
+    """(delta, tau) as floats, for Plant.apply().
+
+    plant: the name used in the error. A NaN or infinite command raises StateError
+    (controller.errors, exported as drift_testbed.plants.StateError) in apply(), where
+    it came in, instead of surfacing as a non-finite state a step later; the loop then
+    ends the run as plant_stopped. The plant contract checks this."""
     delta, tau = float(road_wheel_angle_rad), float(throttle_pct)
     if not (math.isfinite(delta) and math.isfinite(tau)):
         raise StateError(f"{plant}.apply: non-finite command delta={delta}, throttle={tau}")

@@ -261,7 +261,7 @@ class CommonRoadPlant(Plant):
     """
 
     label = "commonroad:std"
-    capabilities = PlantCapabilities(wheel_data=True)
+    capabilities = PlantCapabilities(wheel_data=True, friction_step=True)
 
     def __init__(self, params: CommonRoadPlantParams | None = None, *,
                  vehicle: VehicleParams | None = None, seed: int = 0,

@@ -127,7 +127,7 @@ def _axle_force_function(vp_front: VehicleParams, vp_rear: VehicleParams) -> ca.
 
 class SingleTrackPlant(Plant):
     label = "single-track"
-    capabilities = PlantCapabilities(wheel_data=True)
+    capabilities = PlantCapabilities(wheel_data=True, friction_step=True)
 
     def __init__(self, params: SingleTrackPlantParams | None = None, *,
                  vehicle: VehicleParams | None = None, seed: int = 0):

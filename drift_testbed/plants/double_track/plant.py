@@ -59,7 +59,7 @@ class DoubleTrackPlant(Plant):
     """
 
     label = "double-track"
-    capabilities = PlantCapabilities(wheel_data=True)
+    capabilities = PlantCapabilities(wheel_data=True, friction_step=True)
 
     def __init__(self, params: DoubleTrackPlantParams | None = None, *,
                  vehicle: VehicleParams | None = None, seed: int = 0,

@@ -66,7 +66,8 @@ class MujocoPlant(Plant):
     scene.xml). The car keeps its own (nominal) motor map: the scenario's [vehicle]
     section is the controller's model, and the mismatch between the two is the point."""
 
-    capabilities = PlantCapabilities(mjcf_geometry=True, wheel_data=True, contact_coverage=True)
+    capabilities = PlantCapabilities(mjcf_geometry=True, wheel_data=True, contact_coverage=True,
+                                     friction_step=True)
 
     def __init__(
         self,
