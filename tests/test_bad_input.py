@@ -20,6 +20,7 @@ from pathlib import Path
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from plant_scope import registered_plant_specs
 
 from controller.errors import ConfigError
 from controller.friction import FrictionEstimatorSettings
@@ -27,7 +28,6 @@ from controller.nmpc import NmpcSettings
 from controller.supervisor import SupervisorSettings
 from controller.vehicle import MotorParams, VehicleParams
 from drift_testbed import cli
-from drift_testbed.plants import plant_specs
 from drift_testbed.scenario import (
     ConvergenceSettings,
     DriverTable,
@@ -53,7 +53,7 @@ def _sections():
            ("supervisor", SupervisorSettings, DRIFT),
            ("estimator", FrictionEstimatorSettings, DRIFT), ("driver", DriverTable, DRIFT),
            ("convergence", ConvergenceSettings, CONVERGENCE)]
-    for spec in plant_specs():
+    for spec in registered_plant_specs():  # built-ins (plug-ins: DRIFT_TESTBED_TEST_PLUGINS)
         base = copy.deepcopy(DRIFT)
         base["plant"] = {"type": spec.name}
         out.append((f"plant[{spec.name}]", spec.params_class, base))

@@ -8,10 +8,9 @@ import numpy as np
 import pytest
 
 from controller.errors import ConfigError
-from drift_testbed.plants import PlanarState, make_plant, plant_names
+from drift_testbed.plants import PlanarState, builtin_plant_names, make_plant
 
-BUILT_IN = [n for n in ("single-track", "double-track", "commonroad", "mujoco")
-            if n in plant_names()]
+BUILT_IN = builtin_plant_names()
 
 
 def _turn(plant, seconds=2.0):

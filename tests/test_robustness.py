@@ -7,11 +7,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from plant_scope import registered_plant_specs
 
 from controller.errors import ConfigError
 from controller.model import tyre_forces
 from controller.vehicle import VehicleParams
-from drift_testbed.plants import get_plant_spec, perturbations, plant_specs
+from drift_testbed.plants import get_plant_spec, perturbations
 from drift_testbed.plants.api import PlanarState
 from drift_testbed.plants.single_track import (
     SingleTrackPlant,
@@ -37,7 +38,7 @@ def _trajectory(plant: SingleTrackPlant, steps: int = 400) -> np.ndarray:
 
 # --- perturbation table ----------------------------------------------------------------------
 
-@pytest.mark.parametrize("spec", plant_specs(), ids=lambda s: s.name)
+@pytest.mark.parametrize("spec", registered_plant_specs(), ids=lambda s: s.name)
 def test_every_declared_perturbation_maps_to_a_valid_plant_field(spec):
     for p in spec.supported_perturbations().values():
         lo, hi = p.default_range
