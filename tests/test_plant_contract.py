@@ -11,7 +11,14 @@ import numpy as np
 import pytest
 from plant_scope import example_plant_spec, plant_specs_under_test
 
-from drift_testbed.plants import DelayedNoisySensor, FrictionStep, contract, get_plant_spec
+from controller.vehicle import VehicleParams
+from drift_testbed.plants import (
+    DelayedNoisySensor,
+    FrictionStep,
+    PlanarState,
+    contract,
+    get_plant_spec,
+)
 from drift_testbed.plants.contract import CHECKS, applies, check_plant
 
 CASES = [(spec, check) for spec in plant_specs_under_test() for check in CHECKS
@@ -34,6 +41,25 @@ def test_the_example_declares_what_it_models_and_nothing_else():
     spec = example_plant_spec()
     assert spec.unmodelled_fields() == ("cog_shift_m",)
     assert spec.capabilities.friction_step and not spec.capabilities.wheel_data
+
+
+def test_the_example_is_its_own_car_not_the_controllers_model():
+    """[vehicle] tells the controller about the car; it must not change the plant."""
+    spec = example_plant_spec()
+
+    def run(vehicle):
+        plant = spec.build(vehicle=vehicle)
+        plant.reset(PlanarState(speed_mps=15.0))
+        plant.apply(0.05, 60.0)
+        plant.step(500)
+        return [plant.speed_mps(), plant.sideslip_rad(), plant.yaw_rate_radps()]
+
+    assert run(VehicleParams()) == run(VehicleParams(friction_coefficient=0.5, mass_kg=1000.0))
+    own = spec.build(spec.params_class(friction_coefficient=0.5))
+    own.reset(PlanarState(speed_mps=15.0))
+    own.apply(0.05, 60.0)
+    own.step(500)
+    assert own.speed_mps() != run(VehicleParams())[0]  # its own parameters do
 
 
 # --- the checks fail on a plant that ignores what it declares ----------------------------
