@@ -11,8 +11,8 @@ linear state feedback around the drift equilibrium of that reference holds the c
         (controller.model) linearised at (x_eq, u_eq), zero-order hold over a sample
 
 F_xr becomes throttle through the controller's motor map; the handover blends back to
-the driver as the assisted controller does. It is re-linearised when the reference
-moves (by 5 mrad or 5 cm/s). It is honest, not good: a fixed linear law around one
+the driver as the assisted controller does. The equilibrium follows the reference; the
+gain is re-computed when the reference has moved by 5 mrad or 5 cm/s. It is honest, not good: a fixed linear law around one
 point, no constraints, no friction adaptation; `drift-testbed score` measures how it
 compares with the NMPC.
 
@@ -102,23 +102,32 @@ class ToyLqrController(Controller):
         self._gain: np.ndarray | None = None
 
     def _operating_point(self, speed_ref: float, sideslip_ref: float):
-        """(equilibrium, gain) near the reference, re-solved when it moved; the last one
-        when the new reference has none (None, None before any)."""
+        """(equilibrium, gain) of the reference: the equilibrium follows every move of the
+        reference (one Newton step from the last, so the commands stay continuous), the
+        gain is re-computed when the reference moved by 5 mrad or 5 cm/s since the last
+        one. Where the reference has no equilibrium the last point is kept (None, None
+        before any)."""
         key = (speed_ref, sideslip_ref)
+        if self._eq is not None and key == (self._eq.speed_mps, self._eq.sideslip_rad):
+            return self._eq, self._gain
+        if not in_domain(speed_ref, sideslip_ref):
+            return self._eq, self._gain
+        eq = self._solver.track(speed_ref, sideslip_ref, self._eq)
+        if eq is None:
+            return self._eq, self._gain
         moved = self._key is None or abs(key[0] - self._key[0]) > 5e-2 or abs(
             key[1] - self._key[1]) > 5e-3
-        if moved and in_domain(speed_ref, sideslip_ref):
-            eq = self._solver.track(speed_ref, sideslip_ref, self._eq)
-            if eq is not None:
-                x_eq = [eq.speed_mps, eq.sideslip_rad, eq.yaw_rate_radps]
-                u_eq = [eq.road_wheel_angle_rad, eq.rear_force_n]
-                a, b = (np.array(m) for m in self._linearise(x_eq, u_eq))
-                try:
-                    gain = lqr_gain(a, b, self.sample_time_s, self.weights)
-                except (np.linalg.LinAlgError, ValueError):
-                    gain = None  # not stabilisable here: keep the last point
-                if gain is not None:
-                    self._eq, self._gain, self._key = eq, gain, key
+        if moved:
+            x_eq = [eq.speed_mps, eq.sideslip_rad, eq.yaw_rate_radps]
+            u_eq = [eq.road_wheel_angle_rad, eq.rear_force_n]
+            a, b = (np.array(m) for m in self._linearise(x_eq, u_eq))
+            try:
+                self._gain, self._key = lqr_gain(a, b, self.sample_time_s, self.weights), key
+            except (np.linalg.LinAlgError, ValueError):
+                pass  # not stabilisable here: keep the last gain
+        if self._gain is None:
+            return None, None
+        self._eq = eq
         return self._eq, self._gain
 
     def step(self, time_s, measurement, driver) -> ControlOutput:
