@@ -64,23 +64,31 @@ def test_the_example_is_its_own_car_not_the_controllers_model():
 
 # --- the checks fail on a plant that ignores what it declares ----------------------------
 
-def _broken_example(name: str, **overrides):
-    """The example plant with some of its behaviour replaced (a subclass)."""
+def _broken_example(name: str, after_init=None, **methods):
+    """The example plant with some of its behaviour replaced: methods, and
+    after_init(plant, params, seed) run at the end of its __init__."""
     spec = example_plant_spec()
-    broken = type(name, (spec.plant_class,), overrides)
+    base = spec.plant_class
+
+    def init(self, params, *, vehicle, seed=0):
+        base.__init__(self, params, vehicle=vehicle, seed=seed)
+        if after_init is not None:
+            after_init(self, params, seed)
+
+    broken = type(name, (base,), {"__init__": init, **methods})
     return dataclasses.replace(spec, name=name, plant_class=broken)
 
 
 def _sensor_without(*fields):
-    def init(self, params, *, vehicle, seed=0):
-        type(self).__mro__[1].__init__(self, params, vehicle=vehicle, seed=seed)
+    """after_init: the sensor built as if these fields were 0 (the plant ignores them)."""
+    def after_init(plant, params, seed):
         ignored = dataclasses.replace(params, **{f: 0.0 for f in fields})
-        self._sensor = DelayedNoisySensor(ignored, self.timestep_s, seed)
-    return init
+        plant._sensor = DelayedNoisySensor(ignored, plant.timestep_s, seed)
+    return after_init
 
 
 def test_a_plant_that_ignores_its_latency_fails():
-    spec = _broken_example("no-latency", __init__=_sensor_without("latency_s"))
+    spec = _broken_example("no-latency", _sensor_without("latency_s"))
     with pytest.raises(AssertionError, match="no-latency: with latency_s = 0.1 the measured"):
         contract.latency_delays_the_measurement(spec)
     with pytest.raises(AssertionError, match=r"without an effect .*latency_s = 0.02"):
@@ -88,7 +96,7 @@ def test_a_plant_that_ignores_its_latency_fails():
 
 
 def test_a_plant_that_ignores_its_sideslip_noise_fails():
-    spec = _broken_example("no-beta-noise", __init__=_sensor_without("noise_sideslip_rad"))
+    spec = _broken_example("no-beta-noise", _sensor_without("noise_sideslip_rad"))
     with pytest.raises(AssertionError, match="no-beta-noise: noise_sideslip_rad = 0.01 gives "
                                              "a measurement error of standard deviation 0"):
         contract.each_noise_perturbs_its_own_channel(spec)
@@ -107,36 +115,33 @@ def test_noise_on_the_wrong_channel_fails():
 
 
 def test_a_plant_that_ignores_its_friction_step_fails():
-    def init(self, params, *, vehicle, seed=0):
-        type(self).__mro__[1].__init__(self, params, vehicle=vehicle, seed=seed)
-        self._friction_step = FrictionStep(dataclasses.replace(
+    def never(plant, params, seed):
+        plant._friction_step = FrictionStep(dataclasses.replace(
             params, friction_step_time_s=None, friction_step_scale=1.0))
 
-    spec = _broken_example("dry-forever", __init__=init)
+    spec = _broken_example("dry-forever", never)
     with pytest.raises(AssertionError, match="dry-forever: friction_step_scale = 0.7 at 1 s "
                                              "moves .* only after the step"):
         contract.friction_step_changes_the_road_at_its_time(spec)
 
 
 def test_a_friction_step_that_comes_early_fails():
-    def init(self, params, *, vehicle, seed=0):
-        type(self).__mro__[1].__init__(self, params, vehicle=vehicle, seed=seed)
+    def early(plant, params, seed):
         if params.friction_step_time_s is not None:
-            self._friction_step = FrictionStep(dataclasses.replace(
+            plant._friction_step = FrictionStep(dataclasses.replace(
                 params, friction_step_time_s=0.5))
 
-    spec = _broken_example("early-rain", __init__=init)
+    spec = _broken_example("early-rain", early)
     with pytest.raises(AssertionError, match="early-rain: the friction step at 1 s changed "
                                              "the run before it"):
         contract.friction_step_changes_the_road_at_its_time(spec)
 
 
 def test_a_plant_that_ignores_its_mass_fails():
-    def init(self, params, *, vehicle, seed=0):
-        type(self).__mro__[1].__init__(self, params, vehicle=vehicle, seed=seed)
-        self.m = params.mass_kg  # mass_scale forgotten (the tyre limits keep it)
+    def forget_mass(plant, params, seed):
+        plant.m = params.mass_kg  # mass_scale forgotten (the tyre limits keep it)
 
-    spec = _broken_example("weightless", __init__=init)
+    spec = _broken_example("weightless", forget_mass)
     with pytest.raises(AssertionError, match="weightless: with mass_scale = 1.2 the car "
                                              "accelerates at"):
         contract.mass_slows_the_acceleration(spec)
@@ -173,7 +178,7 @@ def test_check_plant_runs_what_applies_and_lists_every_failure():
     ran = check_plant(example_plant_spec())
     assert "latency_delays_the_measurement" in ran
     assert "wheel_data_follow_the_conventions" not in ran  # the example has no wheel data
-    spec = _broken_example("deaf", __init__=_sensor_without(
+    spec = _broken_example("deaf", _sensor_without(
         "latency_s", "noise_speed_mps", "noise_sideslip_rad", "noise_yaw_rate_radps"))
     with pytest.raises(AssertionError) as err:
         check_plant(spec)

@@ -12,9 +12,11 @@ linear state feedback around the drift equilibrium of that reference holds the c
 
 F_xr becomes throttle through the controller's motor map; the handover blends back to
 the driver as the assisted controller does. The equilibrium follows the reference; the
-gain is re-computed when the reference has moved by 5 mrad or 5 cm/s. It is honest, not good: a fixed linear law around one
-point, no constraints, no friction adaptation; `drift-testbed score` measures how it
-compares with the NMPC.
+gain is re-computed when the reference has moved by 5 mrad or 5 cm/s.
+
+It is a baseline, not a recommendation: a linear law around one point at a time, no
+constraints, no friction adaptation; `drift-testbed score` measures how it compares
+with the NMPC.
 
 It uses only public interfaces: drift_testbed.controllers (Controller, ControlOutput,
 ControllerSpec), drift_testbed.sim.events (Event), and the controller package's model,
