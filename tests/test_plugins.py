@@ -200,6 +200,26 @@ def test_paper_drift_runs_to_its_end_with_the_outside_controller(plugin_env, tmp
     assert not list(tmp_path.glob("*.png"))
 
 
+@pytest.mark.slow
+def test_the_outside_controller_is_scored_like_any_other(plugin_env, tmp_path):
+    """`score --quick` on the outside controller and the outside plant: every study runs
+    and is counted by the one verdict (the toy-lqr's numbers are its own)."""
+    out = cli(plugin_env, "score", "--controller", "toy-lqr", "--quick", "--plants",
+              "toy-bicycle", "--samples", "1", "--drivers", "1", "--workers", "2",
+              "--out", str(tmp_path), "--quiet", timeout=1800)
+    assert out.returncode == 0, out.stderr
+    card = json.loads((tmp_path / "scorecard.json").read_text())
+    assert card["controller"] == "toy-lqr" and card["plants"] == ["toy-bicycle"]
+    assert set(card["studies"]) == {"matrix", "low_friction", "envelope", "monte_carlo",
+                                    "population"}
+    counts = card["verdict_counts"]["toy-bicycle"]
+    assert counts["runs"] == 4 + 1 + 2 + 1 + 1  # matrix, mu 0.5, envelope, draw, driver
+    assert 0 <= counts["passed"] <= counts["runs"]
+    assert "drift-v1" in card["tasks"] and "quiet-v1" in card["tasks"]
+    assert "| matrix" in (tmp_path / "scorecard.md").read_text()
+    assert (tmp_path / "scorecard.png").stat().st_size > 0
+
+
 # --- a broken plug-in breaks nothing else --------------------------------------------------
 
 def test_a_broken_plug_in_is_listed_as_broken(broken_env):

@@ -232,3 +232,34 @@ def test_run_matrix_sweep_and_population_read_the_same_verdict(tmp_path):
     assert res["failure_reason"] == verdict["reason"]
     swept = json.loads(res["files"]["metrics.json"])["verdict"]
     assert swept["criteria"] == verdict["criteria"]
+
+
+# --- bad input to score and --oracle -------------------------------------------------------
+
+@pytest.mark.parametrize("args, message", [
+    (["--controller", "nosuch"], "--controller: unknown controller 'nosuch'"),
+    (["--plants", "mujoco,nosuch"], "--plants: unknown plant 'nosuch'"),
+    (["--plants", "mujoco,,single-track"], "--plants: empty list or empty item"),
+    (["--plants", "mujoco,mujoco"], "--plants: mujoco given more than once"),
+    (["--workers", "2", "--scheduler", "tcp://127.0.0.1:1"], "exclude each other"),
+    (["--samples", "-1"], "--samples"),
+    (["--set", "nmpc.horizon_steps=0"], "nmpc.horizon_steps"),
+])
+def test_bad_score_input_is_one_line_and_exit_2_before_any_run(args, message, capsys,
+                                                               tmp_path):
+    try:
+        code = cli.main(["score", "--quick", "--out", str(tmp_path / "s"), *args])
+    except SystemExit as exc:
+        code = exc.code
+    assert code == 2
+    err = capsys.readouterr().err.strip()
+    assert message in err and len(err.splitlines()) == 1, err
+    assert not (tmp_path / "s" / "runs").exists() or not any((tmp_path / "s" / "runs").iterdir())
+
+
+def test_sweep_oracle_with_a_bad_vary_is_one_line_and_exit_2(capsys, tmp_path):
+    code = cli.main(["sweep", "paper-drift", "--oracle", "--vary", "friction=0.7..x",
+                     "--samples", "2", "--out", str(tmp_path / "s")])
+    assert code == 2
+    err = capsys.readouterr().err.strip()
+    assert "--vary" in err and len(err.splitlines()) == 1

@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 from controller.equilibrium import EquilibriumSolver
 from controller.errors import ConfigError
-from controller.vehicle import VehicleParams
+from drift_testbed.commands import model_choice
 from drift_testbed.commands.args import number
-from drift_testbed.config import apply_overrides, build
+from drift_testbed.config import apply_overrides
 from drift_testbed.scenario import MAX_SPEED_MPS
 
 
@@ -19,6 +20,7 @@ def register(sub) -> None:
     p.add_argument("--sideslip", type=number(-1.5, 1.5, "rad"), required=True,
                    help="sideslip beta [rad], in [-1.5, 1.5] (the model ends at pi/2)")
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    model_choice.add_argument(p)
     p.add_argument("--set", action="append", default=[], metavar="vehicle.KEY=VALUE",
                    help="override a vehicle parameter, e.g. vehicle.friction_coefficient=0.8")
     p.set_defaults(func=main)
@@ -28,15 +30,20 @@ def main(args) -> int:
     data = apply_overrides({"vehicle": {}}, args.set)
     if set(data) != {"vehicle"}:
         raise ConfigError("--set: only vehicle.KEY=VALUE is accepted here")
-    vehicle = build(VehicleParams, data["vehicle"], "vehicle")
+    vehicle = model_choice.controller_vehicle(args.controller, data["vehicle"])
+    model = model_choice.describe(args.controller, vehicle)
     eqs = EquilibriumSolver(vehicle).solve(args.speed, args.sideslip)
     if not eqs:
-        raise ConfigError(f"no equilibrium at V = {args.speed} m/s, beta = {args.sideslip} rad")
+        raise ConfigError(f"no equilibrium at V = {args.speed} m/s, beta = {args.sideslip} rad "
+                          f"({model})")
     if args.json:
-        print(json.dumps({"equilibria": [e.to_json() for e in eqs]}, indent=2))
+        print(json.dumps({"model": {"controller": args.controller,
+                                    "vehicle": dataclasses.asdict(vehicle)},
+                          "equilibria": [e.to_json() for e in eqs]}, indent=2))
         return 0
     print(f"Equilibria of the single-track model at V = {args.speed} m/s, "
           f"beta = {args.sideslip} rad")
+    print(model)
     head = (f"{'r [rad/s]':>10} {'delta [rad]':>12} {'delta_w [rad]':>14} {'tau [%]':>9} "
             f"{'F_xr [N]':>9}  {'type':8} eigenvalues")
     print(head)

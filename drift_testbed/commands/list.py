@@ -1,11 +1,14 @@
-"""`drift-testbed list [--plants | --controllers]`: built-in scenarios, registered plants
-or registered controllers (plug-ins that failed to load are listed as broken)."""
+"""`drift-testbed list [--plants | --controllers | --tasks]`: built-in scenarios, registered
+plants, controllers or tasks (plug-ins that failed to load are listed as broken)."""
 
 from __future__ import annotations
+
+import dataclasses
 
 from drift_testbed.controllers import registry as controller_registry
 from drift_testbed.plants import registry as plant_registry
 from drift_testbed.scenario import builtin_scenarios, read_scenario_file
+from drift_testbed.tasks import registry as task_registry
 
 _INDENT = " " * 15
 
@@ -16,6 +19,8 @@ def register(sub) -> None:
     group.add_argument("--plants", action="store_true",
                        help="the registered plants, their capabilities and perturbations")
     group.add_argument("--controllers", action="store_true", help="the registered controllers")
+    group.add_argument("--tasks", action="store_true",
+                       help="the registered tasks, their versioned ids and default thresholds")
     p.set_defaults(func=main)
 
 
@@ -49,6 +54,15 @@ def main(args) -> int:
         for name, spec in sorted(controllers.loaded.items()):
             print(f"{spec.name:14s} {spec.description}{_origin(controllers, name)}")
         _broken(controllers)
+        return 0
+    if args.tasks:
+        tasks = task_registry.task_group()
+        for name, spec in sorted(tasks.loaded.items()):
+            print(f"{spec.id:16s} {spec.description}{_origin(tasks, name)}")
+            print(f"{_INDENT}judges kind: {', '.join(spec.kinds)}")
+            for f in dataclasses.fields(spec.thresholds_class):
+                print(f"{_INDENT}{f.name} = {f.default!r}")
+        _broken(tasks)
         return 0
     for name, path in builtin_scenarios().items():
         data = read_scenario_file(path)

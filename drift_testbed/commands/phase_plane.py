@@ -7,7 +7,7 @@ from pathlib import Path
 
 from controller.errors import ConfigError
 from controller.phase_plane import phase_portrait
-from controller.vehicle import VehicleParams
+from drift_testbed.commands import model_choice
 from drift_testbed.commands.args import number, output_file
 from drift_testbed.commands.args import path as args_path
 from drift_testbed.scenario import MAX_DURATION_S, MAX_SPEED_MPS, STEER_WHEEL_LOCK_RAD
@@ -29,6 +29,8 @@ def register(sub) -> None:
                    help="time in that run [s]")
     p.add_argument("--lambda", dest="lam", type=number(0.0, 1.0), default=0.9,
                    help="activation sensitivity for the lambda r_ss,max line, in [0, 1]")
+    model_choice.add_argument(p, default=None,
+                              also="the run's with --from, else assisted")
     p.add_argument("--out", type=args_path, required=True,
                    help="figure to write (.png, .pdf, .svg), or a folder: FOLDER/phase_plane.png")
     p.set_defaults(func=main)
@@ -50,6 +52,17 @@ def _from_run(run_dir: Path, at: float) -> dict:
         raise ConfigError(f"phase-plane --from {run_dir}: no {', '.join(bad)} at t = "
                           f"{row['time_s']:g} s")
     return row
+
+
+def _run_controller(run_dir: Path) -> str | None:
+    """The controller a run folder's metrics.json names (None if it names none)."""
+    import json
+
+    try:
+        name = json.loads((run_dir / "metrics.json").read_text()).get("controller")
+    except (OSError, ValueError, AttributeError):
+        return None
+    return name if isinstance(name, str) else None
 
 
 def main(args) -> int:
@@ -79,9 +92,15 @@ def main(args) -> int:
         if None in (args.speed, args.steer, args.throttle):
             raise ConfigError("give --speed, --steer and --throttle, or --from DIR --at TIME")
         speed, steer, throttle = args.speed, args.steer, args.throttle
-    portrait = phase_portrait(VehicleParams(), speed, steer, throttle, args.lam)
+    controller = args.controller or (_run_controller(args.run_dir) if args.run_dir else None)
+    controller = controller or model_choice.DEFAULT_CONTROLLER
+    vehicle = model_choice.controller_vehicle(controller, {})
+    model = model_choice.describe(controller, vehicle)
+    portrait = phase_portrait(vehicle, speed, steer, throttle, args.lam)
+    title = f"{title}\n{model}" if title else model
     out.parent.mkdir(parents=True, exist_ok=True)
     phase_plane_figure(out, portrait, state, title)
+    print(model)
     for e in portrait.equilibria:
         print(f"{e['kind']:8s} beta = {e['sideslip_rad']:+.4f} rad, r = "
               f"{e['yaw_rate_radps']:+.4f} rad/s")

@@ -11,6 +11,7 @@ command again resumes. --quick: one of each kind of study (a few minutes on 2 co
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 from pathlib import Path
 
@@ -32,6 +33,10 @@ def register(sub) -> None:
     p.add_argument("--plants", default=None, metavar="A,B,...",
                    help="registered plants (default: all)")
     p.add_argument("--quick", action="store_true", help="the reduced suite")
+    p.add_argument("--samples", type=integer(0, 10_000), default=None, metavar="N",
+                   help="Monte-Carlo draws per plant (default: the suite's, 60 / quick 3)")
+    p.add_argument("--drivers", type=integer(0, 5_000), default=None, metavar="N",
+                   help="simulated drivers (default: the suite's, 100 / quick 3)")
     p.add_argument("--oracle", action="store_true",
                    help="class the Monte-Carlo failures as model mismatch or structural "
                         "(runs each failed draw again with the model told the truth)")
@@ -63,6 +68,10 @@ def main(args) -> int:
     if twice:
         raise ConfigError(f"--plants: {', '.join(twice)} given more than once")
     suite = QUICK if args.quick else FULL
+    if args.samples is not None:
+        suite = dataclasses.replace(suite, monte_carlo_samples=args.samples)
+    if args.drivers is not None:
+        suite = dataclasses.replace(suite, population_drivers=args.drivers)
     default = f"score-{args.controller}" + ("-quick" if args.quick else "")
     out = output_folder(args.out or Path("runs") / default)
     progress = Progress(f"score {args.controller}", enabled=not args.quiet, step=0.02)

@@ -2,16 +2,15 @@
 
 A scenario picks one with `[task] name = "NAME"` (default: its kind's, DEFAULT_TASKS)
 and may set that task's thresholds in the same table; `drift-testbed list --tasks`
-shows them with their versioned ids and defaults.
+shows them with their versioned ids and defaults. A task plug-in that fails to load is
+a warning and is listed as broken, as for plants and controllers.
 """
 
 from __future__ import annotations
 
 import functools
 
-from controller.errors import ConfigError
-from controller.validation import short_repr
-from drift_testbed.entry_points import load_group
+from drift_testbed.entry_points import Group, load_group
 from drift_testbed.tasks.api import TaskSpec
 
 ENTRY_POINT_GROUP = "drift_testbed.tasks"
@@ -20,21 +19,21 @@ DEFAULT_TASKS = {"drift": "drift", "convergence": "convergence"}
 
 
 @functools.cache
-def _specs() -> dict[str, TaskSpec]:
+def task_group() -> Group:
+    """Every task entry point, loaded once per process (Group.loaded, .broken)."""
     return load_group(ENTRY_POINT_GROUP, TaskSpec, "task")
 
 
 def task_names() -> list[str]:
-    return sorted(_specs())
+    group = task_group()
+    group.warn_broken()
+    return sorted(group.loaded)
 
 
 def task_specs() -> list[TaskSpec]:
-    return [_specs()[n] for n in task_names()]
+    return [task_group().loaded[n] for n in task_names()]
 
 
 def get_task_spec(name: str) -> TaskSpec:
-    specs = _specs()
-    if not isinstance(name, str) or name not in specs:
-        raise ConfigError(f"unknown task {short_repr(name)} (registered: "
-                          f"{', '.join(sorted(specs))}; a new install? pip install -e .)")
-    return specs[name]
+    """The registered task `name`; ConfigError (one line) if unknown or broken."""
+    return task_group().get(name)
