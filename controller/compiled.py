@@ -92,8 +92,10 @@ def _patch_hpipm(code: str, mode: int) -> str:
     return code
 
 
-def build_library(functions: list[ca.Function], name: str, hpipm_mode: str = "robust") -> Path:
-    """A shared library exporting `functions` (cached; see module docstring)."""
+def build_library(functions: list[ca.Function], name: str, hpipm_mode: str = "robust",
+                  extra_source: str = "", extra_flags: list[str] | None = None) -> Path:
+    """A shared library exporting `functions` (cached; see module docstring), plus
+    `extra_source`: C appended to the generated code (which it may call)."""
     compiler = find_compiler()
     if compiler is None:
         raise CompilerUnavailable("no C compiler found (set CC)")
@@ -103,8 +105,8 @@ def build_library(functions: list[ca.Function], name: str, hpipm_mode: str = "ro
         for f in functions:
             cg.add(f)
         cg.generate(tmp + os.sep)
-        code = src.read_text()
-        flags, libs = list(CFLAGS), ["-lm"]
+        code = src.read_text() + extra_source
+        flags, libs = [*CFLAGS, *(extra_flags or [])], ["-lm"]
         wheel = []  # solver libraries of the casadi wheel the generated code calls
         if "d_ocp_qp_ipm" in code:
             code = _patch_hpipm(code, HPIPM_MODES[hpipm_mode])
@@ -176,8 +178,9 @@ class CompiledFunction:
 class CompiledLibrary:
     """The functions of one build_library call, loaded with ctypes."""
 
-    def __init__(self, functions: list[ca.Function], name: str, hpipm_mode: str = "robust"):
-        self.path = build_library(functions, name, hpipm_mode)
+    def __init__(self, functions: list[ca.Function], name: str, hpipm_mode: str = "robust",
+                 extra_source: str = "", extra_flags: list[str] | None = None):
+        self.path = build_library(functions, name, hpipm_mode, extra_source, extra_flags)
         try:
             self._lib = ctypes.CDLL(str(self.path))
         except OSError as exc:  # e.g. the casadi wheel moved after the library was built
