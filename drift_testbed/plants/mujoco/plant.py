@@ -19,7 +19,6 @@ are evaluated before the integration of the last step, i.e. 1 ms old.
 
 from __future__ import annotations
 
-import collections
 import dataclasses
 import math
 
@@ -27,10 +26,12 @@ import casadi as ca
 import mujoco
 import numpy as np
 
+from controller.compiled import CompilerUnavailable
 from controller.errors import ConfigError, StateError
 from controller.vehicle import MotorParams, VehicleParams
 from drift_testbed.plants.api import PlanarState, Plant, PlantCapabilities, WheelData
 from drift_testbed.plants.common import FrictionStep, finite_command
+from drift_testbed.plants.mujoco import stepping as cs
 from drift_testbed.plants.mujoco.params import MujocoPlantParams
 from drift_testbed.plants.mujoco.tyre import ContactCounter, TyreSchedule
 from drift_testbed.plants.mujoco.variants import CHASSIS, CORNERS, FRONT, REAR, build_model
@@ -38,6 +39,8 @@ from drift_testbed.plants.sensors import DelayedNoisySensor
 from drift_testbed.plants.timing import scripted_real_time_factor
 
 SETTLE_S = 1.0
+# plant steps per compiled call when the delayed sensor needs every step's state
+SNAPSHOT_ROWS = 100
 _WARNING_NAMES = {
     int(value): name.removeprefix("mjWARN_").lower()
     for name, value in mujoco.mjtWarning.__members__.items()
@@ -136,7 +139,46 @@ class MujocoPlant(Plant):
         self._settle()
         if self.params.tyre == "calibrated":
             self.tyre = TyreSchedule(m, self.data, self.rolling_radius_m)
+        self._compiled = self._bind_steps()
         self.reset(PlanarState(speed_mps=0.0))
+
+    def _bind_steps(self) -> cs.CompiledSteps | None:
+        """The actuator state both stepping paths share (st: commands, rate-limited steer,
+        torque, delay ring), and the compiled path bound to it (None: no C compiler)."""
+        m, d = self.model, self.data
+        st = self._st = np.zeros(cs.N_ST)
+        st[cs.ST_MAX_RATE_STEP] = self.params.steering_rate_limit_radps * self.timestep_s
+        st[cs.ST_HALF_TRACK_RATIO] = self.track_width_m / (2.0 * self.wheelbase_m)
+        st[cs.ST_TORQUE_SCALE] = self.params.motor_torque_scale
+        st[cs.ST_DRAG_K] = self._drag_k
+        self._delay_ring = np.zeros(max(self._delay_steps, 1))
+        self._snapshots = np.zeros((SNAPSHOT_ROWS, cs.SNAPSHOT))
+        tyre = self.tyre
+        if tyre is not None:
+            st[cs.ST_INV_MAX_SLIP] = tyre._inv_max_slip
+            st[cs.ST_MIN_SPEED] = tyre._min_speed
+        iv = self._iv = np.zeros(cs.N_IV, dtype=np.intc)
+        iv[[cs.IV_STEER_L, cs.IV_STEER_R]] = self._steer_act
+        iv[cs.IV_MOTOR] = self._motor_act
+        iv[cs.IV_CONTACT] = self._contacts.sensor_adr
+        iv[cs.IV_DELAY] = self._delay_steps
+        iv[cs.IV_DRAG] = bool(self._drag_k)
+        iv[cs.IV_SNAPSHOT] = self._sensor.delayed
+        iv[cs.IV_TYRE] = tyre is not None
+        if tyre is not None:
+            iv[[cs.IV_HUB, cs.IV_SPIN, cs.IV_PAIR0]] = tyre.hub_adr, tyre.spin_adr, tyre.pair0
+        tyre_k = np.array(tyre.k) if tyre is not None else np.zeros(4)
+        radius = np.array(tyre._radius) if tyre is not None else np.zeros(4)
+        solref = m.pair_solreffriction
+        if not solref.flags.c_contiguous or solref.shape[1] != 2:
+            return None
+        ptrs = [d.qpos, d.qvel, d.ctrl, d.xfrc_applied[self._chassis], d.actuator_velocity,
+                d.sensordata, solref, self._contacts.touched, self._delay_ring,
+                self._snapshots, tyre_k, radius]
+        try:
+            return cs.CompiledSteps(self._torque_fn, m, d, ptrs, iv, st)
+        except (CompilerUnavailable, OSError, AttributeError):
+            return None  # the Python steps give the same trajectory, only slower
 
     # --- set-up -----------------------------------------------------------------
     def _settle(self) -> None:
@@ -198,11 +240,10 @@ class MujocoPlant(Plant):
             d.qvel[self._spin_dof[k]] = v_long / self.rolling_radius_m[k]
         mujoco.mj_forward(m, d)
 
-        self._throttle = 0.0
-        self._steer_cmd = delta
-        self._steer_rl = delta
-        self._delay = collections.deque([delta] * self._delay_steps)
-        self._torque = 0.0
+        st = self._st
+        st[[cs.ST_STEER_CMD, cs.ST_STEER_RL, cs.ST_THROTTLE, cs.ST_TORQUE,
+            cs.ST_DELAY_HEAD]] = delta, delta, 0.0, 0.0, 0.0
+        self._delay_ring[:] = delta
         self._warnings = self._warning_count()
         self._sensor.reset(self._truth())
         self._contacts.reset()
@@ -212,40 +253,63 @@ class MujocoPlant(Plant):
 
     def apply(self, road_wheel_angle_rad: float, throttle_pct: float) -> None:
         delta, tau = finite_command("MujocoPlant", road_wheel_angle_rad, throttle_pct)
-        self._steer_cmd = min(max(delta, -self._steer_limit), self._steer_limit)
-        self._throttle = min(max(tau, -100.0), 100.0)
+        self._st[cs.ST_STEER_CMD] = min(max(delta, -self._steer_limit), self._steer_limit)
+        self._st[cs.ST_THROTTLE] = min(max(tau, -100.0), 100.0)
 
     def step(self, n: int = 1) -> None:
-        m, d = self.model, self.data
         if self._friction_step.due(self.time_s):
             # the tyre-road mu lives on the pairs (both tangential entries)
-            m.pair_friction[self._tyre_pairs, :2] *= self.params.friction_step_scale
-        dt = self.timestep_s
-        max_rate_step = self.params.steering_rate_limit_radps * dt
-        scale = self.params.motor_torque_scale
+            self.model.pair_friction[self._tyre_pairs, :2] *= self.params.friction_step_scale
+        if self._compiled is None:
+            self._step_python(n)
+        elif not self._sensor.delayed:
+            self._compiled(n)
+            self._contacts.steps += n
+        else:  # the delayed sensor records the state of every step: in blocks of rows
+            done = 0
+            while done < n:
+                k = min(n - done, SNAPSHOT_ROWS)
+                self._compiled(k)
+                self._contacts.steps += k
+                for row in self._snapshots[:k]:
+                    self._sensor.record(self._truth(row[:4], row[4:]))
+                done += k
+        self._check("step")
+
+    def _step_python(self, n: int) -> None:
+        """The steps in Python: the reference the compiled steps (stepping.py) reproduce
+        bit for bit, and their fallback."""
+        m, d = self.model, self.data
+        st = self._st
+        max_rate_step = st[cs.ST_MAX_RATE_STEP]
+        scale = st[cs.ST_TORQUE_SCALE]
+        half = st[cs.ST_HALF_TRACK_RATIO]
         chassis, motor = self._chassis, self._motor_act
         qvel, ctrl, xfrc = d.qvel, d.ctrl, d.xfrc_applied
         act_vel = d.actuator_velocity
         tin, tout, teval = self._torque_in, self._torque_out, self._torque_eval
         delayed = self._sensor.delayed
         tyre, contacts = self.tyre, self._contacts
+        ring, n_delay = self._delay_ring, self._delay_steps
+        steer_rl = float(st[cs.ST_STEER_RL])
         for _ in range(n):
-            target = self._steer_cmd
-            if self._delay_steps:
-                self._delay.append(target)
-                target = self._delay.popleft()
-            change = min(max(target - self._steer_rl, -max_rate_step), max_rate_step)
-            self._steer_rl += change
+            target = float(st[cs.ST_STEER_CMD])
+            if n_delay:  # the oldest command out, this one in
+                head = int(st[cs.ST_DELAY_HEAD])
+                target, ring[head] = float(ring[head]), target
+                st[cs.ST_DELAY_HEAD] = (head + 1) % n_delay
+            change = min(max(target - steer_rl, -max_rate_step), max_rate_step)
+            steer_rl += change
             if change != 0.0:
-                left, right = self._ackermann(self._steer_rl)
+                left, right = self._ackermann(steer_rl, half)
                 ctrl[self._steer_act[0]] = left
                 ctrl[self._steer_act[1]] = right
             # actuator_velocity = gear x diff-carrier speed = motor speed (last forward pass)
-            tin[0] = self._throttle
+            tin[0] = st[cs.ST_THROTTLE]
             tin[1] = act_vel[motor]
             teval()
-            self._torque = tout[0] * scale
-            ctrl[motor] = self._torque
+            st[cs.ST_TORQUE] = tout[0] * scale
+            ctrl[motor] = st[cs.ST_TORQUE]
             if self._drag_k:
                 vx, vy = qvel[0], qvel[1]
                 k = -self._drag_k * math.hypot(vx, vy)
@@ -257,26 +321,29 @@ class MujocoPlant(Plant):
             contacts.count()
             if delayed:
                 self._sensor.record(self._truth())
-        self._check("step")
+        st[cs.ST_STEER_RL] = steer_rl
 
     @property
     def time_s(self) -> float:
         return float(self.data.time)
 
-    def _body_velocity(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(rotation, CoG velocity in body frame, angular velocity in body frame)."""
+    def _body_velocity(self, quat=None, qvel=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(rotation, CoG velocity in body frame, angular velocity in body frame) of the
+        current state, or of the free joint's orientation `quat` and velocities `qvel`."""
         d = self.data
-        rot = _quat_mat(d.qpos[3:7])
-        omega = np.array(d.qvel[3:6])
-        v_origin_body = rot.T @ d.qvel[0:3]
+        quat = d.qpos[3:7] if quat is None else quat
+        qvel = d.qvel if qvel is None else qvel
+        rot = _quat_mat(quat)
+        omega = np.array(qvel[3:6])
+        v_origin_body = rot.T @ qvel[0:3]
         # omega x c written out: np.cross costs ~80 us a call, this runs every sample
         w, c = omega, self._cog_local
         return rot, v_origin_body + np.array([w[1] * c[2] - w[2] * c[1],
                                               w[2] * c[0] - w[0] * c[2],
                                               w[0] * c[1] - w[1] * c[0]]), omega
 
-    def _truth(self) -> np.ndarray:
-        _, v, omega = self._body_velocity()
+    def _truth(self, quat=None, qvel=None) -> np.ndarray:
+        _, v, omega = self._body_velocity(quat, qvel)
         return np.array([math.hypot(v[0], v[1]), math.atan2(v[1], v[0]), omega[2]])
 
     def speed_mps(self) -> float:
@@ -309,11 +376,11 @@ class MujocoPlant(Plant):
 
     # --- extra accessors ----------------------------------------------------------
     def throttle_pct(self) -> float:
-        return self._throttle
+        return float(self._st[cs.ST_THROTTLE])
 
     def motor_torque_nm(self) -> float:
         """Motor torque applied during the last step (before the 9:1 gear)."""
-        return float(self._torque)
+        return float(self._st[cs.ST_TORQUE])
 
     def motor_speed_radps(self) -> float:
         d = self.data
@@ -399,12 +466,14 @@ class MujocoPlant(Plant):
         return self.tyre_forces_body()[:, 2]
 
     # --- helpers ------------------------------------------------------------------
-    def _ackermann(self, delta: float) -> tuple[float, float]:
-        """Left/right road-wheel angles whose axes meet on the rear-axle line."""
+    def _ackermann(self, delta: float, half: float | None = None) -> tuple[float, float]:
+        """Left/right road-wheel angles whose axes meet on the rear-axle line (half: the
+        track over twice the wheelbase)."""
         if abs(delta) < 1e-9:
             return 0.0, 0.0
         cot = 1.0 / math.tan(delta)
-        half = self.track_width_m / (2.0 * self.wheelbase_m)
+        if half is None:
+            half = self.track_width_m / (2.0 * self.wheelbase_m)
         return math.atan(1.0 / (cot - half)), math.atan(1.0 / (cot + half))
 
     def _ackermann_inverse(self, left: float, right: float) -> float:

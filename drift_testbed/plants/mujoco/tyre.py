@@ -90,11 +90,13 @@ class TyreSchedule:
         pairs = [model.pair(f"{w}_road").id for w in wheels]
         if pairs != list(range(pairs[0], pairs[0] + 4)):
             raise ConfigError("the tyre pairs fl_road ... rr_road must be declared in this order")
+        self.pair0 = pairs[0]
         self._b = model.pair_solreffriction[pairs[0]:pairs[0] + 4, 1]
         model.pair_solreffriction[pairs[0]:pairs[0] + 4, 0] = -0.0
         sd = data.sensordata
         hub = _contiguous(model, [f"{w}_hub_velocity" for w in wheels], 3)
         spin = _contiguous(model, [f"{w}_spin_rate" for w in wheels], 1)
+        self.hub_adr, self.spin_adr = hub, spin  # for the compiled steps (stepping.py)
         hub_v = sd[hub:hub + 12].reshape(4, 3)
         self._vx, self._vy = hub_v[:, 0], hub_v[:, 1]
         self._spin = sd[spin:spin + 4]  # same instant as the hub velocities
@@ -125,7 +127,8 @@ class ContactCounter:
     at most one)."""
 
     def __init__(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
-        adr = _contiguous(model, [f"{w}_tyre_contact" for w, _ in CORNER_AXLES], 1)
+        adr = self.sensor_adr = _contiguous(model, [f"{w}_tyre_contact" for w, _ in
+                                                    CORNER_AXLES], 1)
         self._found = data.sensordata[adr:adr + 4]
         self.touched = np.zeros(4)
         self.steps = 0
