@@ -193,3 +193,26 @@ class CompiledLibrary:
         int_size = getattr(self._lib, f"{name}_casadi_int_size")()  # named after the file
         self.functions = {f.name(): CompiledFunction(self._lib, f, lock, stats, int_size)
                           for f in functions}
+
+
+class ScalarFunction:
+    """A CasADi Function of scalars to one scalar, evaluated by CasADi's virtual machine on
+    preallocated buffers (Function.buffer): ~1 us a call instead of the ~50 us of calling
+    the Function on Python floats (its argument conversions). Same arithmetic, same result."""
+
+    def __init__(self, function: ca.Function):
+        if function.n_out() != 1 or function.nnz_out(0) != 1 or any(
+                function.nnz_in(i) != 1 for i in range(function.n_in())):
+            raise ValueError(f"{function.name()}: scalar inputs and one scalar output expected")
+        self.function = function
+        self._in = np.zeros(function.n_in())
+        self._out = np.zeros(1)
+        self._buf, self._eval = function.buffer()
+        for i in range(function.n_in()):
+            self._buf.set_arg(i, memoryview(self._in[i:i + 1]))
+        self._buf.set_res(0, memoryview(self._out))
+
+    def __call__(self, *values: float) -> float:
+        self._in[:] = values
+        self._eval()
+        return float(self._out[0])

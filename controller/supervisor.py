@@ -32,6 +32,7 @@ import math
 
 import casadi as ca
 
+from controller.compiled import ScalarFunction
 from controller.tyre import friction_circle_lateral_capacity, saturate_longitudinal_force
 from controller.validation import check_fields, require, require_range
 from controller.vehicle import VehicleParams
@@ -159,11 +160,12 @@ class Supervisor:
         self._beta_filtered = 0.0
         self._last_time: float | None = None
         self._sideslip_ref = math.nan
-        self._threshold = activation_threshold_function(self.vehicle,
-                                                        self.settings.activation_lambda)
+        # evaluated on buffers: the same Function, ~1 us a sample instead of ~55 us
+        self._threshold = ScalarFunction(activation_threshold_function(
+            self.vehicle, self.settings.activation_lambda))
 
     def activation_threshold(self, speed_mps, sideslip_rad, driver_throttle_pct) -> float:
-        return float(self._threshold(speed_mps, sideslip_rad, driver_throttle_pct))
+        return self._threshold(speed_mps, sideslip_rad, driver_throttle_pct)
 
     def abort(self) -> None:
         """The controller cannot act (state outside its model): the driver drives again."""
