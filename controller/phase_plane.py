@@ -41,7 +41,10 @@ def _field_function(vp: VehicleParams, speed: float, steer_wheel: float, throttl
 
 def phase_portrait(vehicle: VehicleParams | None, speed_mps: float, steer_wheel_rad: float,
                    throttle_pct: float, activation_lambda: float = 0.9,
-                   beta_range=(-1.0, 1.0), r_range=(-1.5, 1.5), n: int = 41) -> PhasePortrait:
+                   beta_range=(-1.0, 1.0), r_range=(-1.5, 1.5), n: int = 41,
+                   equilibria: bool = True) -> PhasePortrait:
+    """equilibria=False: the field and the activation line only (a caller that has the
+    equilibria of a wider portrait already; the search is 81 root solves)."""
     vp = vehicle or VehicleParams()
     field = _field_function(vp, speed_mps, steer_wheel_rad, throttle_pct)
     beta = np.linspace(*beta_range, n)
@@ -56,7 +59,8 @@ def phase_portrait(vehicle: VehicleParams | None, speed_mps: float, steer_wheel_
         return np.array(f).ravel(), np.array(j)
 
     eqs: list[np.ndarray] = []
-    for g in itertools.product(np.linspace(*beta_range, 9), np.linspace(*r_range, 9)):
+    seeds = itertools.product(np.linspace(*beta_range, 9), np.linspace(*r_range, 9))
+    for g in seeds if equilibria else ():
         sol = root(fun, np.array(g), jac=True, method="hybr")
         z = sol.x
         if not sol.success or np.max(np.abs(sol.fun)) > 1e-8:
