@@ -34,6 +34,9 @@ from matplotlib.ticker import AutoMinorLocator, MaxNLocator  # noqa: E402
 from drift_testbed.experiments.metrics import request_spans, scored_windows  # noqa: E402
 
 DPI = 110
+# streamlines per axis ~ 30 x density, cost ~ density^2: 1.0 shows the flow's structure
+# (every equilibrium's basin, the saddle's separatrices) for 0.6x the time of 1.3
+STREAM_DENSITY = 1.0
 ACTIVE_SHADE = {"color": "tab:green", "alpha": 0.12, "lw": 0}
 
 
@@ -112,7 +115,8 @@ def phase_plane_axes(ax, portrait, state=None, trajectory=None, target=None) -> 
     logspeed = np.log10(speed + 1e-6)
     # grey, darker where the flow is fast; the lightest stays visible on white
     ax.streamplot(portrait.beta, portrait.r, portrait.beta_dot, portrait.r_dot,
-                  color=logspeed, cmap="Greys", density=1.3, linewidth=0.7, arrowsize=0.8,
+                  color=logspeed, cmap="Greys", density=STREAM_DENSITY, linewidth=0.7,
+                  arrowsize=0.8,
                   norm=matplotlib.colors.Normalize(logspeed.min() - 1.0, logspeed.max() + 0.5))
     ax.plot(portrait.beta, portrait.activation_line, color="tab:orange", lw=1.6,
             label="+/- lambda r_ss,max (activation)")
@@ -355,7 +359,8 @@ def phase_plane_at_instant(rec, instant: dict, vehicle, activation_lambda: float
     points = [state, *trajectory, target] + [
         (e["sideslip_rad"], e["yaw_rate_radps"]) for e in wide.equilibria]
     (b0, b1), (r0, r1) = frame_limits(points)
-    portrait = phase_portrait(*args, beta_range=(b0, b1), r_range=(r0, r1), n=41)
+    portrait = phase_portrait(*args, beta_range=(b0, b1), r_range=(r0, r1), n=41,
+                              equilibria=False)  # the wide portrait's, filtered below
     portrait.equilibria = [e for e in wide.equilibria
                            if b0 <= e["sideslip_rad"] <= b1 and r0 <= e["yaw_rate_radps"] <= r1]
     threshold = float(np.interp(state[0], portrait.beta, portrait.activation_line))
