@@ -213,3 +213,19 @@ def test_record_failures_keeps_a_recording_of_failed_runs_only(tmp_path, capsys)
     rrd = out / "runs" / row["run_id"] / "failure.rrd"
     assert rrd.stat().st_size > 1000
     assert rrd.read_bytes()[:4] == b"RRF2"  # Rerun's file magic
+
+
+def test_run_figures_only_with_plots(tmp_path, capsys):
+    """Each run's figures cost about as much as a short run: a sweep draws them on
+    request (--plots); by default, as with --no-plots, the runs have none."""
+    base = ["sweep", str(SHORT), "--set", "duration_s=3.5", "--vary", "friction=1.0",
+            "--workers", "1", "--quiet"]
+    for flag, expect in (([], False), (["--plots"], True)):
+        out = tmp_path / ("with" if expect else "without")
+        assert cli.main([*base, *flag, "--out", str(out)]) == 0
+        (run,) = (out / "runs").iterdir()
+        assert bool(list(run.glob("time_history.png"))) is expect
+    with pytest.raises(SystemExit) as exc:  # argparse: the two exclude each other
+        cli.main([*base, "--plots", "--no-plots", "--out", str(tmp_path / "x")])
+    assert exc.value.code == 2
+    capsys.readouterr()

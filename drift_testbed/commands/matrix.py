@@ -25,6 +25,8 @@ def register(sub) -> None:
     p.add_argument("--workers", type=integer(1, 256), default=2, metavar="N",
                    help="local worker processes (default 2)")
     p.add_argument("--out", type=args_path, required=True, help="output folder")
+    p.add_argument("--plots", action="store_true",
+                   help="also draw each cell's run figures (time history, phase planes)")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.set_defaults(func=main)
 
@@ -47,7 +49,7 @@ def main(args) -> int:
     out = output_folder(args.out)
     progress = Progress("matrix", enabled=not args.quiet, step=0.05)
     cells = run_matrix(scenarios, plants, out, overrides=args.set, workers=args.workers,
-                       progress=progress)
+                       plots=args.plots, progress=progress)
     progress.done()
     print(markdown_table(cells))
     print(f"{sum(c.passed for c in cells)}/{len(cells)} cells pass; wrote {out}/matrix.md")

@@ -51,8 +51,13 @@ def register(sub) -> None:
                    help="local worker processes (default: all cores)")
     p.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
                    help="run on this Dask distributed scheduler instead of local workers")
-    p.add_argument("--no-plots", action="store_true",
-                   help="skip each run's figures (the sweep's own plots are still drawn)")
+    # each run's figures cost about as much as a short run (docs/performance.md): on request
+    plots = p.add_mutually_exclusive_group()
+    plots.add_argument("--plots", action="store_true",
+                       help="also draw each run's figures (the sweep's own plots are always "
+                            "drawn)")
+    plots.add_argument("--no-plots", action="store_true",
+                       help="no figures for the runs (the default; kept for old commands)")
     p.add_argument("--oracle", action="store_true",
                    help="run each failed draw again with the controller's model told the "
                         "truth about its perturbations; class the failures as model "
@@ -78,7 +83,7 @@ def main(args) -> int:
     progress = Progress(f"sweep {path.stem}", enabled=not args.quiet, step=0.02)
     res = run_sweep(path, varies, out, base_overrides=args.set, samples=args.samples,
                     seed=args.seed, workers=args.workers, scheduler=args.scheduler,
-                    plots=not args.no_plots, record_failures=args.record_failures,
+                    plots=args.plots, record_failures=args.record_failures,
                     plant=args.plant, oracle=args.oracle, progress=progress)
     s = res.summary
     if res.interrupted:

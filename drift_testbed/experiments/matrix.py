@@ -56,7 +56,9 @@ def cell_of(scenario: str, plant: str, metrics: dict | None, error: str = "") ->
 
 def run_matrix(scenarios: list[str], plants: list[str], out: Path, *,
                overrides: list[str] | None = None, workers: int = 1,
-               progress=None) -> list[Cell]:
+               plots: bool = False, progress=None) -> list[Cell]:
+    """Every scenario on every plant, judged; each cell's run files (its figures only
+    with plots=True) under out/<scenario>/<plant>/."""
     overrides = list(overrides or [])
     tasks, meta, order = [], {}, {}
     for name in scenarios:
@@ -73,7 +75,7 @@ def run_matrix(scenarios: list[str], plants: list[str], out: Path, *,
             run_id = f"{sc.name}/{plant}"
             meta[run_id] = sc
             tasks.append({"run_id": run_id, "scenario_text": text, "scenario_source": source,
-                          "overrides": overrides, "plant": plant, "plots": True,
+                          "overrides": overrides, "plant": plant, "plots": plots,
                           "record": False})
     cells: list[Cell] = []
     for res in local_results(tasks, max(1, min(workers, len(tasks)))):
