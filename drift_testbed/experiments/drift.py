@@ -48,11 +48,14 @@ class DriftResult:
 
 
 def run_drift(scenario: Scenario, observer: RunObserver | None = None,
-              progress=None) -> DriftResult:
-    """Run a drift scenario to its end (or Ctrl-C, spin-out, plant stop)."""
+              progress=None, setup=None) -> DriftResult:
+    """Run a drift scenario to its end (or Ctrl-C, spin-out, plant stop). setup(plant,
+    controller), if given, is called once both are built (the bench's timers)."""
     plant = scenario.build_plant()
     plant.reset(PlanarState(speed_mps=scenario.initial_speed_mps))
     controller = build_controller(scenario)
+    if setup is not None:
+        setup(plant, controller)
     driver = ScriptedDriver(scenario.driver, controller.sample_time_s)
     info = RunInfo(scenario.name, controller.sample_time_s, plant.label, scenario.controller)
     archive = StateArchive()

@@ -1,0 +1,161 @@
+"""Where a closed-loop run's time goes, per plant (`drift-testbed bench`).
+
+One run of a drift scenario (paper-drift by default) on a plant, with timers around
+what the loop calls, all from that one run:
+- physics: the plant's integrator / engine (MuJoCo's compiled steps around mj_step,
+  the double-track car's CasADi step, CommonRoad's vehicle_dynamics_std calls);
+- plant_python: every plant method the loop and the state archive call (step,
+  measure, apply, pose and wheel accessors), less the physics;
+- nmpc_compiled: the time inside the compiled RTI sample (SolveInfo.compiled_ms; the
+  whole RTI step on the interpreted path);
+- controller_python: controller.step less nmpc_compiled (supervisor, NMPC glue,
+  integrator, equilibrium of the reference for the logs);
+- loop_glue: the loop's wall time less controller.step and the plant methods (the
+  row, the recorder, the driver tables, the state archive's own work);
+- outputs: timeseries.csv, metrics.json, states.npz, plant.json (no figures), and
+  figures: the PNGs (time history, two phase planes), both after the run;
+- closed_loop_over_parts = loop wall / (physics + nmpc_compiled): 1.0 would be a loop
+  that costs nothing but its physics and its NMPC.
+The timers cost ~0.1 us a call (a few per sample against ~0.3-1 ms), so the loop's
+own wall time, measured in the same run, is the run's.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import tempfile
+import time
+from pathlib import Path
+
+from drift_testbed.experiments.drift import run_drift, write_drift_outputs
+from drift_testbed.scenario import load
+
+PLANT_METHODS = ("step", "measure", "apply", "speed_mps", "sideslip_rad", "yaw_rate_radps",
+                 "position_m", "heading_rad", "road_wheel_angle_rad", "qpos", "wheel_data",
+                 "contact_coverage")
+DEFAULT_PLANTS = ("mujoco", "double-track", "commonroad")
+
+
+class _Clock:
+    def __init__(self):
+        self.seconds = 0.0
+        self.calls = 0
+
+    def wrap(self, fn):
+        def timed(*args, **kwargs):
+            t0 = time.perf_counter()
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                self.seconds += time.perf_counter() - t0
+                self.calls += 1
+        return timed
+
+
+@contextlib.contextmanager
+def _physics_timer(plant, clock: _Clock):
+    """Times the physics of the built-in plants (bench-only knowledge of where it is);
+    yields False for a plant whose physics cannot be told from its Python."""
+    from drift_testbed.plants import commonroad
+    from drift_testbed.plants.double_track.plant import DoubleTrackPlant
+    from drift_testbed.plants.mujoco.plant import MujocoPlant
+
+    if isinstance(plant, MujocoPlant):
+        if plant._compiled is None:  # the Python steps: mj_step itself is the physics
+            import mujoco
+
+            original = mujoco.mj_step
+            mujoco.mj_step = clock.wrap(original)
+            try:
+                yield True
+            finally:
+                mujoco.mj_step = original
+            return
+        plant._compiled = clock.wrap(plant._compiled)
+        yield True
+    elif isinstance(plant, DoubleTrackPlant):
+        plant._models = [(car, clock.wrap(one), clock.wrap(many), *rest)
+                         for car, one, many, *rest in plant._models]
+        plant._use_model(0)
+        yield True
+    elif isinstance(plant, commonroad.CommonRoadPlant):
+        original = commonroad.vehicle_dynamics_std
+        commonroad.vehicle_dynamics_std = clock.wrap(original)
+        try:
+            yield True
+        finally:
+            commonroad.vehicle_dynamics_std = original
+    else:
+        yield False
+
+
+def bench_closed_loop(plant_name: str, scenario: str = "paper-drift",
+                      duration_s: float | None = 20.0, figures: bool = True) -> dict:
+    """The decomposition of one run of `scenario` on `plant_name` (module docstring)."""
+    overrides = [] if duration_s is None else [f"duration_s={duration_s}"]
+    sc = load(scenario, overrides, plant=plant_name)
+    physics, plant_calls, ctrl_calls = _Clock(), _Clock(), _Clock()
+    nmpc = {"ms": 0.0, "solves": 0}
+    stack = contextlib.ExitStack()
+    separable = []
+
+    def instrument(plant, controller):
+        separable.append(stack.enter_context(_physics_timer(plant, physics)))
+        for name in PLANT_METHODS:
+            if hasattr(plant, name):
+                setattr(plant, name, plant_calls.wrap(getattr(plant, name)))
+        inner = getattr(controller, "nmpc", None)
+        if inner is not None:
+            step = inner.step
+
+            def nmpc_step(state):
+                out = step(state)
+                info = inner.last_info
+                nmpc["ms"] += info.compiled_ms if info.compiled_ms > 0 else info.total_ms
+                nmpc["solves"] += 1
+                return out
+            inner.step = nmpc_step
+        controller.step = ctrl_calls.wrap(controller.step)
+
+    with stack:
+        result = run_drift(sc, setup=instrument)
+    m = result.metrics
+    wall = m["wall_time_s"]
+    nmpc_s = 1e-3 * nmpc["ms"]
+    phys_s = physics.seconds if separable and separable[0] else None
+    with tempfile.TemporaryDirectory(prefix="drift-testbed-bench-") as tmp:
+        t0 = time.perf_counter()
+        write_drift_outputs(Path(tmp), sc, result, plots=False)
+        outputs_s = time.perf_counter() - t0
+        figures_s = None
+        if figures:
+            from drift_testbed.viz.plots import drift_figures
+
+            t0 = time.perf_counter()
+            drift_figures(Path(tmp), sc, result.recorder, m["plant"])
+            figures_s = time.perf_counter() - t0
+    parts = (phys_s or 0.0) + nmpc_s
+    return {
+        "scenario": scenario, "plant": m["plant"], "sim_s": m["sim_duration_s"],
+        "termination": m["termination"], "activated_at_s": m["activated_at_s"],
+        "max_abs_sideslip_rad": m["max_abs_sideslip_rad"], "closed_loop_s": wall,
+        "real_time_factor": m["real_time_factor"],
+        "physics_s": phys_s,
+        "plant_python_s": plant_calls.seconds - (phys_s or 0.0),
+        "nmpc_compiled_s": nmpc_s, "nmpc_solves": nmpc["solves"],
+        "controller_python_s": ctrl_calls.seconds - nmpc_s,
+        "loop_glue_s": wall - ctrl_calls.seconds - plant_calls.seconds,
+        "outputs_s": outputs_s, "figures_s": figures_s,
+        "closed_loop_over_parts": wall / parts if phys_s is not None and parts > 0 else None,
+    }
+
+
+def plant_alone_factor(plant_name: str, duration_s: float = 5.0) -> float:
+    """Real-time factor of the plant alone (plants.timing's scripted input), after a
+    warm-up second."""
+    from drift_testbed.plants import make_plant
+    from drift_testbed.plants.timing import scripted_real_time_factor
+
+    plant = make_plant(plant_name)
+    scripted_real_time_factor(plant, 1.0)
+    return scripted_real_time_factor(plant, duration_s)
