@@ -136,10 +136,13 @@ class MujocoPlant(Plant):
         self._pair_friction = np.array(m.pair_friction[self._tyre_pairs])
         self._contacts = ContactCounter(m, self.data)
         self.tyre: TyreSchedule | None = None
+        self._warnings = np.zeros_like(self._warning_count())  # none allowed while settling
         self._settle()
         if self.params.tyre == "calibrated":
             self.tyre = TyreSchedule(m, self.data, self.rolling_radius_m)
         self._compiled = self._bind_steps()
+        self._version = 0  # of the state: counts resets and steps (_kinematics)
+        self._kinematics_key = None
         self.reset(PlanarState(speed_mps=0.0))
 
     def _bind_steps(self) -> cs.CompiledSteps | None:
@@ -203,6 +206,7 @@ class MujocoPlant(Plant):
         if not all(isinstance(v, int | float) and math.isfinite(v) for v in values):
             raise StateError(f"MujocoPlant.reset: non-finite or non-numeric state {state}")
         mujoco.mj_resetData(m, d)
+        self._version += 1
         self._friction_step.reset()
         m.pair_friction[self._tyre_pairs] = self._pair_friction
         yaw = state.heading_rad
@@ -260,6 +264,7 @@ class MujocoPlant(Plant):
         if self._friction_step.due(self.time_s):
             # the tyre-road mu lives on the pairs (both tangential entries)
             self.model.pair_friction[self._tyre_pairs, :2] *= self.params.friction_step_scale
+        self._version += 1
         if self._compiled is None:
             self._step_python(n)
         elif not self._sensor.delayed:
@@ -342,28 +347,39 @@ class MujocoPlant(Plant):
                                               w[2] * c[0] - w[0] * c[2],
                                               w[0] * c[1] - w[1] * c[0]]), omega
 
+    def _kinematics(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """_body_velocity() of the current state, computed once per state: the loop asks
+        for it up to five times a sample (measure, speed, sideslip, position, heading).
+        The state changes in step() and reset() (the version) or by MuJoCo calls from
+        outside, which advance the time."""
+        key = (self._version, float(self.data.time))
+        if self._kinematics_key != key:
+            self._kinematics_value = self._body_velocity()
+            self._kinematics_key = key
+        return self._kinematics_value
+
     def _truth(self, quat=None, qvel=None) -> np.ndarray:
-        _, v, omega = self._body_velocity(quat, qvel)
+        _, v, omega = (self._kinematics() if quat is None else
+                       self._body_velocity(quat, qvel))
         return np.array([math.hypot(v[0], v[1]), math.atan2(v[1], v[0]), omega[2]])
 
     def speed_mps(self) -> float:
-        _, v, _ = self._body_velocity()
+        _, v, _ = self._kinematics()
         return math.hypot(v[0], v[1])
 
     def sideslip_rad(self) -> float:
-        _, v, _ = self._body_velocity()
+        _, v, _ = self._kinematics()
         return math.atan2(v[1], v[0])
 
     def yaw_rate_radps(self) -> float:
         return float(self.data.qvel[5])
 
     def position_m(self) -> np.ndarray:
-        d = self.data
-        rot = _quat_mat(d.qpos[3:7])
-        return np.array(d.qpos[0:2] + (rot @ self._cog_local)[:2])
+        rot = self._kinematics()[0]
+        return np.array(self.data.qpos[0:2] + (rot @ self._cog_local)[:2])
 
     def heading_rad(self) -> float:
-        rot = _quat_mat(self.data.qpos[3:7])
+        rot = self._kinematics()[0]
         return math.atan2(rot[1, 0], rot[0, 0])
 
     def road_wheel_angle_rad(self) -> float:
@@ -487,8 +503,13 @@ class MujocoPlant(Plant):
 
     def _check(self, where: str) -> None:
         d = self.data
+        # the common case in two reductions: no new warning, every entry finite (a sum
+        # is finite iff they all are, or it overflowed: then the full test below decides)
+        if d.warning.number.sum() == self._warnings.sum() and math.isfinite(
+                d.qpos.sum() + d.qvel.sum() + d.act.sum()):
+            return
         counts = self._warning_count()
-        new = np.nonzero(counts > getattr(self, "_warnings", np.zeros_like(counts)))[0]
+        new = np.nonzero(counts > self._warnings)[0]
         if new.size:
             names = ", ".join(_WARNING_NAMES.get(int(i), str(i)) for i in new)
             raise StateError(f"MuJoCo warning during {where} at t={d.time:.3f} s: {names}")
