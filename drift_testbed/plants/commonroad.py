@@ -381,18 +381,25 @@ class CommonRoadPlant(Plant):
                 self._sensor.record(self._truth())
         self._check()
 
-    def _rhs(self, x, u, p):
-        # list(x): the package clamps the wheel speeds of the list it is given in place
-        f = vehicle_dynamics_std(list(x), u, p)
-        f[3] -= self._drag_per_mass * x[3] * abs(x[3])
-        return f
-
     def _rk4(self, x, u, h, p):
-        k1 = self._rhs(x, u, p)
-        k2 = self._rhs([a + 0.5 * h * b for a, b in zip(x, k1, strict=True)], u, p)
-        k3 = self._rhs([a + 0.5 * h * b for a, b in zip(x, k2, strict=True)], u, p)
-        k4 = self._rhs([a + h * b for a, b in zip(x, k3, strict=True)], u, p)
-        return [a + h / 6.0 * (b + 2.0 * c + 2.0 * d + e)
+        """One classical RK4 step of the package's dynamics plus the drag on dV/dt. The
+        package clamps the wheel speeds of the list it is given in place: the state gets
+        a copy, the stage points (new lists) are handed over as they are. Written out
+        with the same operations in the same order as a plain RK4 (tests compare)."""
+        dynamics, drag = vehicle_dynamics_std, self._drag_per_mass
+        half, sixth = 0.5 * h, h / 6.0
+        k1 = dynamics(list(x), u, p)
+        k1[3] -= drag * x[3] * abs(x[3])
+        y = [a + half * b for a, b in zip(x, k1, strict=True)]
+        k2 = dynamics(y, u, p)
+        k2[3] -= drag * y[3] * abs(y[3])
+        y = [a + half * b for a, b in zip(x, k2, strict=True)]
+        k3 = dynamics(y, u, p)
+        k3[3] -= drag * y[3] * abs(y[3])
+        y = [a + h * b for a, b in zip(x, k3, strict=True)]
+        k4 = dynamics(y, u, p)
+        k4[3] -= drag * y[3] * abs(y[3])
+        return [a + sixth * (b + 2.0 * c + 2.0 * d + e)
                 for a, b, c, d, e in zip(x, k1, k2, k3, k4, strict=True)]
 
     def _substeps(self, x) -> int:
