@@ -276,8 +276,8 @@ class MujocoPlant(Plant):
                 k = min(n - done, SNAPSHOT_ROWS)
                 self._compiled(k)
                 self._contacts.steps += k
-                for row in self._snapshots[:k]:
-                    self._sensor.record(self._truth(row[:4], row[4:]))
+                for truth in self._truth_rows(self._snapshots[:k]):
+                    self._sensor.record(truth)
                 done += k
         self._check("step")
 
@@ -362,6 +362,21 @@ class MujocoPlant(Plant):
         _, v, omega = (self._kinematics() if quat is None else
                        self._body_velocity(quat, qvel))
         return np.array([math.hypot(v[0], v[1]), math.atan2(v[1], v[0]), omega[2]])
+
+    def _truth_rows(self, rows: np.ndarray) -> np.ndarray:
+        """_truth() of many states at once (rows: orientation qpos[3:7] and qvel[0:6] per
+        step, stepping.SNAPSHOT): the same operations, elementwise over the rows (the
+        matrix-vector product written as its sums; tests/test_mujoco_stepping.py checks
+        the delayed sensor against the step-by-step Python path bit for bit)."""
+        rot = np.array([_quat_mat(q) for q in rows[:, :4]])
+        vel, w, c = rows[:, 4:7], rows[:, 7:10], self._cog_local
+        vx = rot[:, 0, 0] * vel[:, 0] + rot[:, 1, 0] * vel[:, 1] + rot[:, 2, 0] * vel[:, 2]
+        vy = rot[:, 0, 1] * vel[:, 0] + rot[:, 1, 1] * vel[:, 1] + rot[:, 2, 1] * vel[:, 2]
+        vx = vx + (w[:, 1] * c[2] - w[:, 2] * c[1])
+        vy = vy + (w[:, 2] * c[0] - w[:, 0] * c[2])
+        return np.array([[math.hypot(a, b), math.atan2(b, a), r]  # CPython's rounding
+                         for a, b, r in zip(vx.tolist(), vy.tolist(), w[:, 2].tolist(),
+                                            strict=True)])
 
     def speed_mps(self) -> float:
         _, v, _ = self._kinematics()
