@@ -16,8 +16,11 @@ what the loop calls, all from that one run:
   figures: the PNGs (time history, two phase planes), both after the run;
 - closed_loop_over_parts = loop wall / (physics + nmpc_compiled): 1.0 would be a loop
   that costs nothing but its physics and its NMPC.
-The timers cost ~0.1 us a call (a few per sample against ~0.3-1 ms), so the loop's
-own wall time, measured in the same run, is the run's.
+Every part is CPU time of this process (time.process_time), the loop's too (from its
+observer's on_start to on_end): on a machine shared with other work, wall time also
+counts the time the other processes had the core, at random places in the run. The
+loop's wall time is reported beside it (closed_loop_wall_s). The timers cost ~1 us a
+call, a dozen calls a sample against 0.3-1 ms, and change nothing in the run.
 """
 
 from __future__ import annotations
@@ -29,11 +32,15 @@ from pathlib import Path
 
 from drift_testbed.experiments.drift import run_drift, write_drift_outputs
 from drift_testbed.scenario import load
+from drift_testbed.sim.observer import RunObserver
 
 PLANT_METHODS = ("step", "measure", "apply", "speed_mps", "sideslip_rad", "yaw_rate_radps",
                  "position_m", "heading_rad", "road_wheel_angle_rad", "qpos", "wheel_data",
                  "contact_coverage")
 DEFAULT_PLANTS = ("mujoco", "double-track", "commonroad")
+
+
+CLOCK = time.process_time
 
 
 class _Clock:
@@ -43,13 +50,38 @@ class _Clock:
 
     def wrap(self, fn):
         def timed(*args, **kwargs):
-            t0 = time.perf_counter()
+            t0 = CLOCK()
             try:
                 return fn(*args, **kwargs)
             finally:
-                self.seconds += time.perf_counter() - t0
+                self.seconds += CLOCK() - t0
                 self.calls += 1
         return timed
+
+
+class _TimedCall:
+    """A callable object (the compiled RTI sample) with its calls timed; its other
+    attributes (buffers, QP status) read through."""
+
+    def __init__(self, target, clock: _Clock):
+        self._target, self._timed = target, clock.wrap(target)
+
+    def __call__(self, *args):
+        return self._timed(*args)
+
+    def __getattr__(self, name):
+        return getattr(self._target, name)
+
+
+class _LoopClock(RunObserver):
+    """CPU and wall time of the loop itself (on_start is called right before the first
+    sample, on_end after the last)."""
+
+    def on_start(self, info, plant) -> None:
+        self.cpu0, self.wall0 = CLOCK(), time.perf_counter()
+
+    def on_end(self) -> None:
+        self.cpu_s, self.wall_s = CLOCK() - self.cpu0, time.perf_counter() - self.wall0
 
 
 @contextlib.contextmanager
@@ -95,7 +127,7 @@ def bench_closed_loop(plant_name: str, scenario: str = "paper-drift",
     overrides = [] if duration_s is None else [f"duration_s={duration_s}"]
     sc = load(scenario, overrides, plant=plant_name)
     physics, plant_calls, ctrl_calls = _Clock(), _Clock(), _Clock()
-    nmpc = {"ms": 0.0, "solves": 0}
+    nmpc_clock = _Clock()
     stack = contextlib.ExitStack()
     separable = []
 
@@ -106,43 +138,49 @@ def bench_closed_loop(plant_name: str, scenario: str = "paper-drift",
                 setattr(plant, name, plant_calls.wrap(getattr(plant, name)))
         inner = getattr(controller, "nmpc", None)
         if inner is not None:
+            compiled = getattr(inner, "_sample", None)
+            if compiled is not None:  # the compiled RTI sample: its C call, timed
+                inner._sample = _TimedCall(compiled, nmpc_clock)
             step = inner.step
 
             def nmpc_step(state):
                 out = step(state)
-                info = inner.last_info
-                nmpc["ms"] += info.compiled_ms if info.compiled_ms > 0 else info.total_ms
-                nmpc["solves"] += 1
+                if compiled is None:  # interpreted: the whole RTI step (wall clock)
+                    nmpc_clock.seconds += 1e-3 * inner.last_info.total_ms
+                nmpc_clock.calls += compiled is None
                 return out
             inner.step = nmpc_step
         controller.step = ctrl_calls.wrap(controller.step)
 
+    loop_clock = _LoopClock()
     with stack:
-        result = run_drift(sc, setup=instrument)
+        result = run_drift(sc, observer=loop_clock, setup=instrument)
     m = result.metrics
-    wall = m["wall_time_s"]
-    nmpc_s = 1e-3 * nmpc["ms"]
+    wall = loop_clock.cpu_s
+    nmpc_s = nmpc_clock.seconds
     phys_s = physics.seconds if separable and separable[0] else None
     with tempfile.TemporaryDirectory(prefix="drift-testbed-bench-") as tmp:
-        t0 = time.perf_counter()
+        t0 = CLOCK()
         write_drift_outputs(Path(tmp), sc, result, plots=False)
-        outputs_s = time.perf_counter() - t0
+        outputs_s = CLOCK() - t0
         figures_s = None
         if figures:
             from drift_testbed.viz.plots import drift_figures
 
-            t0 = time.perf_counter()
+            t0 = CLOCK()
             drift_figures(Path(tmp), sc, result.recorder, m["plant"])
-            figures_s = time.perf_counter() - t0
+            figures_s = CLOCK() - t0
     parts = (phys_s or 0.0) + nmpc_s
     return {
         "scenario": scenario, "plant": m["plant"], "sim_s": m["sim_duration_s"],
         "termination": m["termination"], "activated_at_s": m["activated_at_s"],
         "max_abs_sideslip_rad": m["max_abs_sideslip_rad"], "closed_loop_s": wall,
+        "closed_loop_wall_s": loop_clock.wall_s,
+        "real_time_factor_cpu": m["sim_duration_s"] / wall,
         "real_time_factor": m["real_time_factor"],
         "physics_s": phys_s,
         "plant_python_s": plant_calls.seconds - (phys_s or 0.0),
-        "nmpc_compiled_s": nmpc_s, "nmpc_solves": nmpc["solves"],
+        "nmpc_compiled_s": nmpc_s, "nmpc_solves": nmpc_clock.calls,
         "controller_python_s": ctrl_calls.seconds - nmpc_s,
         "loop_glue_s": wall - ctrl_calls.seconds - plant_calls.seconds,
         "outputs_s": outputs_s, "figures_s": figures_s,

@@ -13,7 +13,7 @@ from drift_testbed.progress import Progress
 
 # what each closed-loop entry means (drift_testbed/bench/closed_loop.py has the details)
 CLOSED_LOOP_ROWS = (
-    ("closed_loop_s", "closed loop (the loop's wall time)"),
+    ("closed_loop_s", "closed loop (CPU time of the loop)"),
     ("physics_s", "  physics"),
     ("plant_python_s", "  plant Python"),
     ("nmpc_compiled_s", "  NMPC compiled call"),
@@ -22,6 +22,7 @@ CLOSED_LOOP_ROWS = (
     ("outputs_s", "outputs (csv, json, npz; after the run)"),
     ("figures_s", "figures (3 PNGs; after the run)"),
 )
+# every part is CPU time of the benchmark's process (bench/closed_loop.py says why)
 
 
 def register(sub) -> None:
@@ -73,7 +74,8 @@ def main(args) -> int:
             print(f"{k:32s} {v}")
     for name, r in result.get("closed_loop", {}).items():
         print(f"\n{name}: paper-drift, {r['sim_s']:g} s simulated, {r['termination']}, "
-              f"{r['real_time_factor']:.1f}x real time")
+              f"{r['real_time_factor_cpu']:.1f}x real time in CPU time "
+              f"({r['real_time_factor']:.1f}x in wall time)")
         for key, label in CLOSED_LOOP_ROWS:
             v = r[key]
             print(f"  {label:42s} {'-' if v is None else f'{v:7.3f} s'}")
