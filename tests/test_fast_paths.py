@@ -27,9 +27,9 @@ def test_bench_decomposition_accounts_for_the_loop_and_leaves_the_run_unchanged(
     r = bench_closed_loop("double-track", duration_s=5.5, figures=False)
     assert r["termination"] == "completed" and r["nmpc_solves"] > 0
     parts = ("physics_s", "plant_python_s", "nmpc_compiled_s", "controller_python_s",
-             "loop_glue_s", "outputs_s")
+             "archive_wheel_data_s", "loop_glue_s", "outputs_s")
     assert all(r[k] >= 0 for k in parts), r
-    inside = sum(r[k] for k in parts[:5])
+    inside = sum(r[k] for k in parts[:6])
     assert abs(inside - r["closed_loop_s"]) < 1e-6 * max(1.0, r["closed_loop_s"])
     assert r["closed_loop_over_parts"] >= 1.0
     plain = run_drift(load("paper-drift", ["duration_s=5.5"], plant="double-track"))

@@ -4,8 +4,10 @@ One run of a drift scenario (paper-drift by default) on a plant, with timers aro
 what the loop calls, all from that one run:
 - physics: the plant's integrator / engine (MuJoCo's compiled steps around mj_step,
   the double-track car's CasADi step, CommonRoad's vehicle_dynamics_std calls);
-- plant_python: every plant method the loop and the state archive call (step,
-  measure, apply, pose and wheel accessors), less the physics;
+- plant_python: every plant method the loop calls (step, measure, apply, the pose
+  accessors), less the physics;
+- archive_wheel_data: the plant's wheel_data() that the state archive asks for every
+  4th sample (states.npz, for replays);
 - nmpc_compiled: the time inside the compiled RTI sample (SolveInfo.compiled_ms; the
   whole RTI step on the interpreted path);
 - controller_python: controller.step less nmpc_compiled (supervisor, NMPC glue,
@@ -35,7 +37,7 @@ from drift_testbed.scenario import load
 from drift_testbed.sim.observer import RunObserver
 
 PLANT_METHODS = ("step", "measure", "apply", "speed_mps", "sideslip_rad", "yaw_rate_radps",
-                 "position_m", "heading_rad", "road_wheel_angle_rad", "qpos", "wheel_data",
+                 "position_m", "heading_rad", "road_wheel_angle_rad", "qpos",
                  "contact_coverage")
 DEFAULT_PLANTS = ("mujoco", "double-track", "commonroad")
 
@@ -126,7 +128,7 @@ def bench_closed_loop(plant_name: str, scenario: str = "paper-drift",
     """The decomposition of one run of `scenario` on `plant_name` (module docstring)."""
     overrides = [] if duration_s is None else [f"duration_s={duration_s}"]
     sc = load(scenario, overrides, plant=plant_name)
-    physics, plant_calls, ctrl_calls = _Clock(), _Clock(), _Clock()
+    physics, plant_calls, ctrl_calls, wheels = _Clock(), _Clock(), _Clock(), _Clock()
     nmpc_clock = _Clock()
     stack = contextlib.ExitStack()
     separable = []
@@ -136,6 +138,8 @@ def bench_closed_loop(plant_name: str, scenario: str = "paper-drift",
         for name in PLANT_METHODS:
             if hasattr(plant, name):
                 setattr(plant, name, plant_calls.wrap(getattr(plant, name)))
+        if hasattr(plant, "wheel_data"):
+            plant.wheel_data = wheels.wrap(plant.wheel_data)
         inner = getattr(controller, "nmpc", None)
         if inner is not None:
             compiled = getattr(inner, "_sample", None)
@@ -182,7 +186,8 @@ def bench_closed_loop(plant_name: str, scenario: str = "paper-drift",
         "plant_python_s": plant_calls.seconds - (phys_s or 0.0),
         "nmpc_compiled_s": nmpc_s, "nmpc_solves": nmpc_clock.calls,
         "controller_python_s": ctrl_calls.seconds - nmpc_s,
-        "loop_glue_s": wall - ctrl_calls.seconds - plant_calls.seconds,
+        "archive_wheel_data_s": wheels.seconds,
+        "loop_glue_s": wall - ctrl_calls.seconds - plant_calls.seconds - wheels.seconds,
         "outputs_s": outputs_s, "figures_s": figures_s,
         "closed_loop_over_parts": wall / parts if phys_s is not None and parts > 0 else None,
     }

@@ -18,6 +18,7 @@ CLOSED_LOOP_ROWS = (
     ("plant_python_s", "  plant Python"),
     ("nmpc_compiled_s", "  NMPC compiled call"),
     ("controller_python_s", "  controller Python"),
+    ("archive_wheel_data_s", "  wheel data for the state archive"),
     ("loop_glue_s", "  loop glue"),
     ("outputs_s", "outputs (csv, json, npz; after the run)"),
     ("figures_s", "figures (3 PNGs; after the run)"),
