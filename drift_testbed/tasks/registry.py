@@ -21,7 +21,9 @@ DEFAULT_TASKS = {"drift": "drift", "convergence": "convergence"}
 
 @functools.cache
 def _specs() -> dict[str, TaskSpec]:
-    return load_group(ENTRY_POINT_GROUP, TaskSpec, "task")
+    group = load_group(ENTRY_POINT_GROUP, TaskSpec, "task")
+    group.warn_broken()
+    return group.loaded
 
 
 def task_names() -> list[str]:
