@@ -87,40 +87,38 @@ class _LoopClock(RunObserver):
 
 
 @contextlib.contextmanager
+def _timed_attribute(owner, name: str, clock: _Clock):
+    """owner.name timed by clock while the context lasts (a module's function)."""
+    original = getattr(owner, name)
+    setattr(owner, name, clock.wrap(original))
+    try:
+        yield True
+    finally:
+        setattr(owner, name, original)
+
+
 def _physics_timer(plant, clock: _Clock):
-    """Times the physics of the built-in plants (bench-only knowledge of where it is);
-    yields False for a plant whose physics cannot be told from its Python."""
+    """A context that times the physics of the built-in plants (bench-only knowledge of
+    where it is); it yields False for a plant whose physics cannot be told apart."""
+    import mujoco
+
     from drift_testbed.plants import commonroad
     from drift_testbed.plants.double_track.plant import DoubleTrackPlant
     from drift_testbed.plants.mujoco.plant import MujocoPlant
 
     if isinstance(plant, MujocoPlant):
         if plant._compiled is None:  # the Python steps: mj_step itself is the physics
-            import mujoco
-
-            original = mujoco.mj_step
-            mujoco.mj_step = clock.wrap(original)
-            try:
-                yield True
-            finally:
-                mujoco.mj_step = original
-            return
+            return _timed_attribute(mujoco, "mj_step", clock)
         plant._compiled = clock.wrap(plant._compiled)
-        yield True
-    elif isinstance(plant, DoubleTrackPlant):
+        return contextlib.nullcontext(True)
+    if isinstance(plant, DoubleTrackPlant):
         plant._models = [(car, clock.wrap(one), clock.wrap(many), *rest)
                          for car, one, many, *rest in plant._models]
         plant._use_model(0)
-        yield True
-    elif isinstance(plant, commonroad.CommonRoadPlant):
-        original = commonroad.vehicle_dynamics_std
-        commonroad.vehicle_dynamics_std = clock.wrap(original)
-        try:
-            yield True
-        finally:
-            commonroad.vehicle_dynamics_std = original
-    else:
-        yield False
+        return contextlib.nullcontext(True)
+    if isinstance(plant, commonroad.CommonRoadPlant):
+        return _timed_attribute(commonroad, "vehicle_dynamics_std", clock)
+    return contextlib.nullcontext(False)
 
 
 def bench_closed_loop(plant_name: str, scenario: str = "paper-drift",
