@@ -92,8 +92,10 @@ def _patch_hpipm(code: str, mode: int) -> str:
     return code
 
 
-def build_library(functions: list[ca.Function], name: str, hpipm_mode: str = "robust") -> Path:
-    """A shared library exporting `functions` (cached; see module docstring)."""
+def build_library(functions: list[ca.Function], name: str, hpipm_mode: str = "robust",
+                  extra_source: str = "", extra_flags: list[str] | None = None) -> Path:
+    """A shared library exporting `functions` (cached; see module docstring), plus
+    `extra_source`: C appended to the generated code (which it may call)."""
     compiler = find_compiler()
     if compiler is None:
         raise CompilerUnavailable("no C compiler found (set CC)")
@@ -103,8 +105,8 @@ def build_library(functions: list[ca.Function], name: str, hpipm_mode: str = "ro
         for f in functions:
             cg.add(f)
         cg.generate(tmp + os.sep)
-        code = src.read_text()
-        flags, libs = list(CFLAGS), ["-lm"]
+        code = src.read_text() + extra_source
+        flags, libs = [*CFLAGS, *(extra_flags or [])], ["-lm"]
         wheel = []  # solver libraries of the casadi wheel the generated code calls
         if "d_ocp_qp_ipm" in code:
             code = _patch_hpipm(code, HPIPM_MODES[hpipm_mode])
@@ -176,8 +178,9 @@ class CompiledFunction:
 class CompiledLibrary:
     """The functions of one build_library call, loaded with ctypes."""
 
-    def __init__(self, functions: list[ca.Function], name: str, hpipm_mode: str = "robust"):
-        self.path = build_library(functions, name, hpipm_mode)
+    def __init__(self, functions: list[ca.Function], name: str, hpipm_mode: str = "robust",
+                 extra_source: str = "", extra_flags: list[str] | None = None):
+        self.path = build_library(functions, name, hpipm_mode, extra_source, extra_flags)
         try:
             self._lib = ctypes.CDLL(str(self.path))
         except OSError as exc:  # e.g. the casadi wheel moved after the library was built
@@ -190,3 +193,26 @@ class CompiledLibrary:
         int_size = getattr(self._lib, f"{name}_casadi_int_size")()  # named after the file
         self.functions = {f.name(): CompiledFunction(self._lib, f, lock, stats, int_size)
                           for f in functions}
+
+
+class ScalarFunction:
+    """A CasADi Function of scalars to one scalar, evaluated by CasADi's virtual machine on
+    preallocated buffers (Function.buffer): ~1 us a call instead of the ~50 us of calling
+    the Function on Python floats (its argument conversions). Same arithmetic, same result."""
+
+    def __init__(self, function: ca.Function):
+        if function.n_out() != 1 or function.nnz_out(0) != 1 or any(
+                function.nnz_in(i) != 1 for i in range(function.n_in())):
+            raise ValueError(f"{function.name()}: scalar inputs and one scalar output expected")
+        self.function = function
+        self._in = np.zeros(function.n_in())
+        self._out = np.zeros(1)
+        self._buf, self._eval = function.buffer()
+        for i in range(function.n_in()):
+            self._buf.set_arg(i, memoryview(self._in[i:i + 1]))
+        self._buf.set_res(0, memoryview(self._out))
+
+    def __call__(self, *values: float) -> float:
+        self._in[:] = values
+        self._eval()
+        return float(self._out[0])
