@@ -1,7 +1,7 @@
 """The calibrated MuJoCo contact tyre against issue 10's figures, the legacy tyre, and the
 contact-coverage count.
 
-The figures (plant-check on the calibrated car, models/mjcf/rwd_car/README.md): C front
+The figures (plant-check on the calibrated car, docs/plants/mujoco.md): C front
 124-133 kN/rad and rear 155-158 kN/rad at 8-30 m/s, front peak 1.0 mu F_z at 0.079 rad,
 rear 0.97 mu F_z at 0.068 rad, longitudinal peak at slip ratio 0.052. The asserts are the
 issue's limits (C +/- 20 % of Table I, peak +/- 10 % of mu F_z at 0.06-0.20 rad, slip

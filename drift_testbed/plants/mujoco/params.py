@@ -27,7 +27,7 @@ class MujocoPlantParams(CommonPlantParams):
     | model | - | name of a built-in MJCF car (a folder of models/mjcf with a scene.xml) |
     | tyre | - | "calibrated" (default: Table I cornering stiffness at every speed, no chatter) or
       "legacy" (the tyre before issue 10: stiffness proportional to speed, chattering
-      sliding contacts), see models/mjcf/rwd_car/README.md "Tyres" |
+      sliding contacts), see docs/plants/mujoco.md "Tyres" |
 
     Compile-time (applied with MjSpec, see drift_testbed.plants.mujoco.variants):
 

@@ -47,7 +47,7 @@ def _sensor_adr(model: mujoco.MjModel, name: str) -> int:
     try:
         return int(model.sensor_adr[model.sensor(name).id])
     except KeyError:
-        raise ConfigError(f"model has no sensor {name!r} (models/mjcf/rwd_car/README.md, "
+        raise ConfigError(f"model has no sensor {name!r} (docs/plants/mujoco.md, "
                           "'Structure and naming')") from None
 
 
