@@ -130,6 +130,9 @@ def test_a_full_recording_ends_the_drive_and_still_replays(tmp_path, monkeypatch
     # not Ctrl-C: metrics.json alone tells the two apart
     assert res.metrics["termination"] == "ended_by_driver"
     assert any(e["kind"] == "ended_by_driver" for e in res.metrics["events"])
+    # the drive is judged like any run; the driver ending it is not a cut-short run
+    criteria = {c["name"]: c for c in res.metrics["verdict"]["criteria"]}
+    assert res.metrics["verdict"]["task"] == "drift-v1" and criteria["ran_to_end"]["passed"]
     assert res.metrics["drive"]["realtime"]["samples"] == 40
     sc = load(str(tmp_path / "d" / "drive.toml"))
     assert sc.duration_s == pytest.approx(0.4) and len(sc.driver.steer_time_s) == 40

@@ -18,6 +18,7 @@ from drift_testbed.commands.args import integer, number, output_folder
 from drift_testbed.commands.args import path as args_path
 from drift_testbed.progress import Progress
 from drift_testbed.scenario import MAX_DURATION_S
+from drift_testbed.tasks.api import verdict_line
 
 
 def register(sub) -> None:
@@ -124,6 +125,7 @@ def report(res) -> int:
     act = m["activated_at_s"]
     print(f"{m['plant']}: {m['sim_duration_s']:.2f} s driven, ended: {end}; activated at "
           f"{'never' if act is None else f'{act:.2f} s'}, spun out {m['spun_out']}")
+    print(verdict_line(m["verdict"]))
     load = rt["load_average_1min"]
     if rt["paced"]:
         print(f"real time ({rt['realtime_factor']:g}x): {rt['samples']} samples, "

@@ -24,6 +24,7 @@ from drift_testbed.sim.events import Termination
 from drift_testbed.sim.loop import run_closed_loop
 from drift_testbed.sim.observer import ObserverGroup, RunInfo, RunObserver
 from drift_testbed.sim.recorder import Recorder
+from drift_testbed.tasks.api import verdict_line
 
 # Exit codes of `drift-testbed run` (README "Exit codes"). A spin-out is a result of the
 # experiment, not a failure of the run, so it exits 0 like a completed run.
@@ -145,6 +146,7 @@ def run_drift_scenario(scenario: Scenario, out: Path, progress=None,
           f"{m['activations']}, spun out {m['spun_out']}, "
           f"hold beta RMS error {'-' if hold is None else f'{hold:.4f} rad'}, "
           f"QP failures {qp}, real-time factor {m['real_time_factor']:.1f}")
+    print(verdict_line(m["verdict"]))
     print(f"wrote {out}/metrics.json, timeseries.csv, states.npz, plant.json"
           + (" and plots" if plots else ""))
     code, reason = run_health(m)

@@ -115,6 +115,13 @@ class Verdict:
                 "thresholds_changed": list(self.thresholds_changed)}
 
 
+def verdict_line(verdict: dict) -> str:
+    """A metrics.json verdict in one line: 'verdict drift-v1: pass' or '... FAIL (why)'."""
+    own = " (own thresholds)" if verdict.get("thresholds_changed") else ""
+    return (f"verdict {verdict['task']}{own}: pass" if verdict["passed"]
+            else f"verdict {verdict['task']}{own}: FAIL ({verdict['reason']})")
+
+
 def verdict_markdown(verdict: dict) -> str:
     """A metrics.json verdict as Markdown: the headline and one row per criterion."""
     head = f"**{verdict['task']}: {'pass' if verdict['passed'] else 'FAIL'}**"

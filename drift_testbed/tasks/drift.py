@@ -30,9 +30,10 @@ from controller.validation import check_fields, require_range
 from drift_testbed.experiments import metrics as m
 from drift_testbed.tasks.api import SPIN_MIN_SPEED_MPS, SPIN_SIDESLIP_RAD, Criterion, Task
 
-# terminations that are the car's or the controller's result; the others cut the run short
-# (a user's Ctrl-C, the driver closing the window, a plant or controller failure)
-_RAN_TO_END = ("completed", "spun_out")
+# terminations that are a result: the run's end, a spin, or a drive the driver ended
+# (closed the window, the end key); the others cut the run short (Ctrl-C, a plant or
+# controller failure)
+_RAN_TO_END = ("completed", "spun_out", "ended_by_driver")
 
 
 @dataclasses.dataclass(frozen=True)

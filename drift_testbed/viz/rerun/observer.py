@@ -17,7 +17,7 @@ import numpy as np
 
 from controller.errors import ConfigError
 from drift_testbed.sim.observer import RunObserver
-from drift_testbed.tasks.api import verdict_markdown, verdict_of
+from drift_testbed.tasks.api import verdict_line, verdict_markdown, verdict_of
 from drift_testbed.viz.rerun.blueprint import blueprint
 from drift_testbed.viz.rerun.cameras import camera_poses
 from drift_testbed.viz.rerun.common import (
@@ -232,9 +232,7 @@ class RerunObserver(RunObserver):
         if verdict is None:
             return
         end = float(metrics.get("sim_duration_s") or 0.0)
-        line = (f"verdict {verdict['task']}: pass" if verdict["passed"]
-                else f"verdict {verdict['task']}: FAIL ({verdict['reason']})")
-        self._log_event(end, line, "info" if verdict["passed"] else "warn")
+        self._log_event(end, verdict_line(verdict), "info" if verdict["passed"] else "warn")
         self.rec.log(VERDICT, self.rr.TextDocument(verdict_markdown(verdict),
                                                    media_type=self.rr.MediaType.MARKDOWN),
                      static=True)
