@@ -114,3 +114,33 @@ def report_lost_runs(command: str, lost: list[str]) -> bool:
         print(f"drift-testbed {command}: run lost (not kept, rerun to retry): {line}",
               file=sys.stderr)
     return bool(lost)
+
+
+MAX_WORKERS = 256  # local processes; more than cores only queue
+
+
+def add_workers_arguments(parser) -> None:
+    """--workers N | --scheduler ADDRESS, as every command that runs many runs takes them
+    (check_workers refuses both at once)."""
+    parser.add_argument("--workers", type=integer(1, MAX_WORKERS), default=None, metavar="N",
+                        help="local worker processes (default: all cores)")
+    parser.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
+                        help="run on this Dask distributed scheduler instead of local workers")
+
+
+def check_workers(args) -> None:
+    if args.workers is not None and args.scheduler:
+        raise ConfigError("--workers and --scheduler exclude each other (the cluster has "
+                          "its own workers)")
+
+
+def name_list(text: str | None, default: list[str], option: str) -> list[str]:
+    """A comma-separated list of names (--plants A,B): default if not given; an empty item
+    or a name given twice is one line naming the option."""
+    items = list(default) if text is None else [s.strip() for s in text.split(",")]
+    if not items or "" in items:
+        raise ConfigError(f"{option}: empty list or empty item in {text!r}")
+    twice = sorted({i for i in items if items.count(i) > 1})
+    if twice:
+        raise ConfigError(f"{option}: {', '.join(twice)} given more than once")
+    return items

@@ -6,8 +6,7 @@ from __future__ import annotations
 
 import sys
 
-from controller.errors import ConfigError
-from drift_testbed.commands.args import integer, output_folder
+from drift_testbed.commands.args import integer, name_list, output_folder
 from drift_testbed.commands.args import path as args_path
 from drift_testbed.progress import Progress
 
@@ -35,17 +34,8 @@ def main(args) -> int:
     from drift_testbed.experiments.matrix import DEFAULT_SCENARIOS, markdown_table, run_matrix
     from drift_testbed.plants import plant_names
 
-    def names(text, default, what):
-        items = default if text is None else [s.strip() for s in text.split(",")]
-        if not items or "" in items:
-            raise ConfigError(f"--{what}: empty list or empty item in {text!r}")
-        twice = sorted({i for i in items if items.count(i) > 1})
-        if twice:
-            raise ConfigError(f"--{what}: {', '.join(twice)} given more than once")
-        return items
-
-    scenarios = names(args.scenarios, list(DEFAULT_SCENARIOS), "scenarios")
-    plants = names(args.plants, plant_names(), "plants")
+    scenarios = name_list(args.scenarios, list(DEFAULT_SCENARIOS), "--scenarios")
+    plants = name_list(args.plants, plant_names(), "--plants")
     out = output_folder(args.out)
     progress = Progress("matrix", enabled=not args.quiet, step=0.05)
     cells = run_matrix(scenarios, plants, out, overrides=args.set, workers=args.workers,

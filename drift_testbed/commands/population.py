@@ -18,12 +18,16 @@ import sys
 from pathlib import Path
 
 from drift_testbed import scenario as scenario_mod
-from drift_testbed.commands.args import integer, output_folder, report_lost_runs
+from drift_testbed.commands.args import (
+    add_workers_arguments,
+    check_workers,
+    integer,
+    output_folder,
+    report_lost_runs,
+)
 from drift_testbed.commands.args import path as args_path
 from drift_testbed.progress import Progress
 from drift_testbed.scenario import MAX_SEED
-
-MAX_WORKERS = 256
 
 
 def register(sub) -> None:
@@ -49,10 +53,7 @@ def register(sub) -> None:
     p.add_argument("--driver-model", action="append", default=[], metavar="FIELD=VALUE",
                    help="change one distribution of the driver model, e.g. "
                         "wrong_way_probability=0.3 (repeatable; docs/population.md)")
-    p.add_argument("--workers", type=integer(1, MAX_WORKERS), default=None, metavar="N",
-                   help="local worker processes (default: all cores)")
-    p.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
-                   help="run on this Dask distributed scheduler instead of local workers")
+    add_workers_arguments(p)
     p.add_argument("--no-plots", action="store_true", help="skip the population's figures")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.set_defaults(func=main)
@@ -77,12 +78,9 @@ def driver_model(assignments: list[str]):
 
 
 def main(args) -> int:
-    from controller.errors import ConfigError
     from drift_testbed.drivers.population_study import run_population
 
-    if args.workers is not None and args.scheduler:
-        raise ConfigError("--workers and --scheduler exclude each other (the cluster has "
-                          "its own workers)")
+    check_workers(args)
     model = driver_model(args.driver_model)
     path = scenario_mod.resolve(args.scenario)
     out = output_folder(args.out or Path("runs") / f"population-{path.stem}")

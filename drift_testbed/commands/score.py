@@ -15,11 +15,16 @@ import dataclasses
 import sys
 from pathlib import Path
 
-from drift_testbed.commands.args import integer, output_folder, report_lost_runs
+from drift_testbed.commands.args import (
+    add_workers_arguments,
+    check_workers,
+    integer,
+    name_list,
+    output_folder,
+    report_lost_runs,
+)
 from drift_testbed.commands.args import path as args_path
 from drift_testbed.progress import Progress
-
-MAX_WORKERS = 256
 
 
 def register(sub) -> None:
@@ -44,29 +49,17 @@ def register(sub) -> None:
                    help="override for every run (controller settings, repeatable)")
     p.add_argument("--out", type=args_path, default=None,
                    help="output folder (default: runs/score-<controller>[-quick])")
-    p.add_argument("--workers", type=integer(1, MAX_WORKERS), default=None, metavar="N",
-                   help="local worker processes (default: all cores)")
-    p.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
-                   help="run on this Dask distributed scheduler instead of local workers")
+    add_workers_arguments(p)
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.set_defaults(func=main)
 
 
 def main(args) -> int:
-    from controller.errors import ConfigError
     from drift_testbed.experiments.scorecard import FULL, QUICK, markdown, run_score
     from drift_testbed.plants import plant_names
 
-    if args.workers is not None and args.scheduler:
-        raise ConfigError("--workers and --scheduler exclude each other (the cluster has "
-                          "its own workers)")
-    plants = plant_names() if args.plants is None else [s.strip()
-                                                       for s in args.plants.split(",")]
-    if not plants or "" in plants:
-        raise ConfigError(f"--plants: empty list or empty item in {args.plants!r}")
-    twice = sorted({p for p in plants if plants.count(p) > 1})
-    if twice:
-        raise ConfigError(f"--plants: {', '.join(twice)} given more than once")
+    check_workers(args)
+    plants = name_list(args.plants, plant_names(), "--plants")
     suite = QUICK if args.quick else FULL
     if args.samples is not None:
         suite = dataclasses.replace(suite, monte_carlo_samples=args.samples)

@@ -14,14 +14,18 @@ import sys
 from pathlib import Path
 
 from drift_testbed import scenario as scenario_mod
-from drift_testbed.commands.args import integer, output_folder, report_lost_runs
+from drift_testbed.commands.args import (
+    add_workers_arguments,
+    check_workers,
+    integer,
+    output_folder,
+    report_lost_runs,
+)
 from drift_testbed.commands.args import path as args_path
 from drift_testbed.plants import perturbations
 from drift_testbed.progress import Progress
 from drift_testbed.scenario import MAX_SEED
 from drift_testbed.sweep.plan import MAX_RUNS
-
-MAX_WORKERS = 256  # local processes; more than cores only queue
 
 
 def register(sub) -> None:
@@ -47,10 +51,7 @@ def register(sub) -> None:
                    help="run the scenario on another registered plant (as `run --plant`)")
     p.add_argument("--out", type=args_path, default=None,
                    help="output folder (default: runs/sweep-<scenario>)")
-    p.add_argument("--workers", type=integer(1, MAX_WORKERS), default=None, metavar="N",
-                   help="local worker processes (default: all cores)")
-    p.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
-                   help="run on this Dask distributed scheduler instead of local workers")
+    add_workers_arguments(p)
     # each run's figures cost about as much as a short run (docs/performance.md): on request
     plots = p.add_mutually_exclusive_group()
     plots.add_argument("--plots", action="store_true",
@@ -72,9 +73,7 @@ def main(args) -> int:
     from controller.errors import ConfigError
     from drift_testbed.sweep import parse_vary, run_sweep
 
-    if args.workers is not None and args.scheduler:
-        raise ConfigError("--workers and --scheduler exclude each other (the cluster has "
-                          "its own workers)")
+    check_workers(args)
     if not args.vary:
         raise ConfigError("give at least one --vary KEY=VALUES")
     path = scenario_mod.resolve(args.scenario)
