@@ -84,6 +84,15 @@ class Group:
             print(f"drift-testbed: warning: {broken.describe(self.what)}; it is left out",
                   file=sys.stderr)
 
+    def names(self) -> list[str]:
+        """The names of the objects that loaded, sorted (a broken plug-in warns once)."""
+        self.warn_broken()
+        return sorted(self.loaded)
+
+    def objects(self) -> list:
+        """The loaded objects, in names() order."""
+        return [self.loaded[n] for n in self.names()]
+
     def get(self, name):
         """The object registered as `name`; ConfigError (one line) if it is unknown or
         broken. Selecting a working one warns about the broken ones."""

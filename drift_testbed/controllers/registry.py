@@ -47,13 +47,11 @@ def controller_group() -> Group:
 
 def controller_names() -> list[str]:
     """The names of the controllers that loaded (a broken plug-in warns once)."""
-    group = controller_group()
-    group.warn_broken()
-    return sorted(group.loaded)
+    return controller_group().names()
 
 
 def controller_specs() -> list[ControllerSpec]:
-    return [controller_group().loaded[n] for n in controller_names()]
+    return controller_group().objects()
 
 
 def get_controller_spec(name: str) -> ControllerSpec:

@@ -167,9 +167,7 @@ def plant_group() -> Group:
 
 def plant_names() -> list[str]:
     """The names of the plants that loaded (a broken plug-in warns once, on stderr)."""
-    group = plant_group()
-    group.warn_broken()
-    return sorted(group.loaded)
+    return plant_group().names()
 
 
 def builtin_plant_names() -> list[str]:
@@ -185,7 +183,7 @@ def get_plant_spec(name: str) -> PlantSpec:
 
 
 def plant_specs() -> list[PlantSpec]:
-    return [plant_group().loaded[n] for n in plant_names()]
+    return plant_group().objects()
 
 
 def make_plant(name: str, params=None, *, vehicle: VehicleParams | None = None,

@@ -25,13 +25,11 @@ def task_group() -> Group:
 
 
 def task_names() -> list[str]:
-    group = task_group()
-    group.warn_broken()
-    return sorted(group.loaded)
+    return task_group().names()
 
 
 def task_specs() -> list[TaskSpec]:
-    return [task_group().loaded[n] for n in task_names()]
+    return task_group().objects()
 
 
 def get_task_spec(name: str) -> TaskSpec:
