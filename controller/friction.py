@@ -63,8 +63,12 @@ class FrictionEstimatorSettings:
         check_fields(self)
         require_range(self, "random_walk_per_sqrt_s", 0.0, 10.0, low_open=True)
         require_range(self, "prior_std", 0.0, 10.0, low_open=True)
+        # the squares of these are the EKF's measurement covariance R; its innovation
+        # covariance H P H' has rank 2 (two frictions, three outputs), so a tiny R made
+        # the 3 x 3 inverse singular. 1e-4 is far below any sensor's noise (defaults 0.004-0.02)
         for name in ("error_speed_mps", "error_sideslip_rad", "error_yaw_rate_radps"):
-            require_range(self, name, 0.0, 10.0, low_open=True)
+            require_range(self, name, 1e-4, 10.0,
+                          why="the EKF's innovation covariance needs it; no sensor is so exact")
         require_range(self, "min_friction", 0.0, 3.0, low_open=True)
         require_range(self, "max_friction", 0.0, 3.0, low_open=True)
         require(self.min_friction < self.max_friction, self, "min_friction",

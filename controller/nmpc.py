@@ -225,23 +225,32 @@ def _check_bounds(s: NmpcSettings) -> None:
     require_range(s, "qp_max_iterations", 1, 1000)
     require_range(s, "qp_tolerance", 0.0, 1.0, low_open=True,
                   why="a relative accuracy of the QP solution")
-    require_range(s, "max_speed_mps", 0.0, 200.0, low_open=True, unit="m/s")
-    require_range(s, "max_sideslip_rad", 0.0, math.pi / 2, low_open=True, unit="rad")
+    # The normalising maxima of the cost (controller.ocp.RESIDUAL_TERMS: w = numerator /
+    # maximum^2) have lower bounds: a tiny positive one made the weight infinite or
+    # divided by zero. Each floor is far below any setting that means something.
+    require_range(s, "max_speed_mps", 1.0, 200.0, unit="m/s",
+                  why="V_max normalises the speed error; below 1 m/s it is no top speed")
+    require_range(s, "max_sideslip_rad", 0.01, math.pi / 2, unit="rad",
+                  why="beta_max normalises the sideslip error; drifts are tenths of a rad")
     require_range(s, "max_steer_wheel_rad", 0.0, 10 * math.pi, low_open=True, unit="rad")
     require_range(s, "max_throttle_pct", 0.0, 100.0, low_open=True, unit="%",
                   why="the pedal's range")
     for name in ("min_stage_throttle_pct", "min_terminal_throttle_pct"):
         require_range(s, name, -100.0, 100.0, unit="%", why="the pedal's range, regeneration")
-    require_range(s, "max_steer_rate_radps", 0.0, 100.0, low_open=True, unit="rad/s")
-    require_range(s, "max_throttle_rate_pctps", 0.0, 1e5, low_open=True, unit="%/s")
+    require_range(s, "max_steer_rate_radps", 0.01, 100.0, unit="rad/s",
+                  why="normalises the steering rate; a wheel slower than 0.01 rad/s is stuck")
+    require_range(s, "max_throttle_rate_pctps", 0.1, 1e5, unit="%/s",
+                  why="normalises the pedal rate; 0.1 %/s takes 17 min to full throttle")
     for name in ("weight_speed", "weight_sideslip", "weight_steer_rate", "weight_throttle_rate"):
         require_range(s, name, 0.0, 1e9, low_open=True,
                       why="larger weights only scale the QP towards ill-conditioning")
     require_range(s, "weight_front_slip", 0.0, 1e9)
-    require_range(s, "front_slip_scale_rad", 0.0, 1.0, low_open=True, unit="rad")
+    require_range(s, "front_slip_scale_rad", 1e-3, 1.0, unit="rad",
+                  why="normalises the front-slip excess; slip angles are hundredths of a rad")
     require_range(s, "front_slip_limit_fraction", 0.0, 2.0, low_open=True)
     require_range(s, "weight_sideslip_rate", 0.0, 1e9)
-    require_range(s, "max_sideslip_rate_radps", 0.0, 100.0, low_open=True, unit="rad/s")
+    require_range(s, "max_sideslip_rate_radps", 1e-3, 100.0, unit="rad/s",
+                  why="normalises the sideslip rate's excess")
     require_range(s, "disturbance_filter_time_s", 0.0, 1000.0, low_open=True, unit="s")
     require(len(s.disturbance_channels) <= 100, s, "disturbance_channels", "too long")
     for name, unit in (("max_disturbance_speed_mps2", "m/s^2"),

@@ -54,7 +54,8 @@ class MotorParams:
         require_range(self, "peak_power_w", 0.0, 1e7, low_open=True, unit="W")
         require_range(self, "max_speed_radps", 0.0, 1e5, low_open=True, unit="rad/s")
         require_range(self, "gear_ratio", 0.0, 100.0, low_open=True)
-        require_range(self, "wheel_radius_m", 0.0, 2.0, low_open=True, unit="m")
+        require_range(self, "wheel_radius_m", 0.05, 2.0, unit="m",
+                      why="a wheel of 5 cm is a toy's; the wheel force divides by it")
 
     @property
     def peak_wheel_force_n(self) -> float:
@@ -135,17 +136,27 @@ class VehicleParams:
         # generous bounds (a go-kart to a truck): beyond them the numbers are not a car
         require_range(self, "mass_kg", 50.0, 5e4, unit="kg")
         require_range(self, "yaw_inertia_kgm2", 1.0, 1e6, unit="kg m^2")
+        # lower bounds where a field divides (the axle loads by the wheelbase shares, the
+        # tyre's saturation by mu g): tiny positive values gave a division by zero
         for name in ("cog_to_front_axle_m", "cog_to_rear_axle_m"):
-            require_range(self, name, 0.0, 10.0, low_open=True, unit="m")
+            require_range(self, name, 0.1, 10.0, unit="m",
+                          why="a car's axles are at least 0.1 m from its centre of gravity")
         for name in ("front_cornering_stiffness_npr", "rear_cornering_stiffness_npr"):
             require_range(self, name, 0.0, 1e7, low_open=True, unit="N/rad")
-        require_range(self, "friction_coefficient", 0.0, 3.0, low_open=True)
-        require_range(self, "steering_ratio", 0.0, 1.0, low_open=True,
-                      why="road-wheel over steering-wheel angle")
-        require_range(self, "gravity_mps2", 0.0, 100.0, low_open=True, unit="m/s^2")
+        # 1e-3, not a road's 0.05 (wet ice): the plants build their axles' VehicleParams
+        # with mu x their friction scales (>= 0.05 each, drift_testbed.plants.common)
+        require_range(self, "friction_coefficient", 1e-3, 3.0,
+                      why="no road is this slippery; the tyre's peak force mu F_z divides")
+        require_range(self, "steering_ratio", 0.005, 1.0,
+                      why="road-wheel over steering-wheel angle, at least 1:200; the wheel "
+                          "angle is the road-wheel angle divided by it")
+        require_range(self, "gravity_mps2", 1.0, 100.0, unit="m/s^2",
+                      why="the Moon has 1.6; the axle loads are m g")
         require_range(self, "sliding_friction_ratio", 0.3, 1.0,
                       why="a tyre slides with a good part of its peak force")
-        require_range(self, "sliding_slip_width", 0.0, 10.0, low_open=True)
+        require_range(self, "sliding_slip_width", 1e-3, 10.0,
+                      why="the force's fall is divided by it: narrower is a step the NMPC's "
+                          "linearisation cannot use")
         require_range(self, "cog_height_m", 0.0, 3.0, unit="m",
                       why="a car's CoG height above the road")
         require(isinstance(self.motor, MotorParams), self, "motor", "must be MotorParams")

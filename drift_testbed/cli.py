@@ -16,6 +16,12 @@ import threading
 
 from controller.errors import ConfigError, StateError
 from drift_testbed.commands.args import OneLineParser
+from drift_testbed.outputs import OutputError, describe_os_error, is_user_os_error
+from drift_testbed.sim import interrupt
+
+# a file the command had to write could not be (README "Exit codes": 1, with one line
+# naming the file and what was kept)
+EXIT_OUTPUT_ERROR = 1
 
 COMMAND_MODULES = [
     "list",
@@ -54,30 +60,53 @@ def console_main() -> int:
         # tools do, instead of a BrokenPipeError traceback. Only here: main() called
         # in-process (tests, scripts) must not make a later broken pipe kill its caller.
         signal.signal(signal.SIGPIPE, signal.SIG_DFL)
+    if threading.current_thread() is threading.main_thread():
+        # SIGTERM (timeout, a batch scheduler, kill) is handled like Ctrl-C: what was
+        # written is kept, exit 143. Only here, for the same reason as SIGPIPE.
+        if signal.getsignal(signal.SIGTERM) is signal.SIG_DFL:
+            signal.signal(signal.SIGTERM, interrupt.raise_interrupt)
     return main()
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    interrupt.reset()
     try:
         return int(args.func(args) or 0)
     except (ConfigError, StateError) as exc:
         print(f"drift-testbed {args.command}: error: {exc}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print(f"drift-testbed {args.command}: interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:
+        detail = f": {exc}" if str(exc) else ""
+        print(f"drift-testbed {args.command}: interrupted{detail}", file=sys.stderr)
+        return interrupt.exit_code()
+    except OutputError as exc:
+        # the user's disk (full, read-only, permissions), not a defect: which file, why,
+        # and what was kept
+        print(f"drift-testbed {args.command}: {exc}", file=sys.stderr)
+        return EXIT_OUTPUT_ERROR
+    except OSError as exc:
+        if not is_user_os_error(exc) or os.environ.get("DRIFT_TESTBED_TRACEBACK"):
+            return _internal_error(args, exc)
+        where = f"{os.fsdecode(exc.filename)}: " if exc.filename else ""
+        print(f"drift-testbed {args.command}: {where}{describe_os_error(exc)} (a problem of "
+              "the file system, not of drift-testbed)", file=sys.stderr)
+        return EXIT_OUTPUT_ERROR
     except Exception as exc:
-        # Not bad input (that is a ConfigError): a defect. One line for the user, the
-        # traceback for whoever debugs it.
-        if os.environ.get("DRIFT_TESTBED_TRACEBACK"):
-            raise
-        text = f"{type(exc).__name__}: {exc}".splitlines()[0][:300]
-        print(f"drift-testbed {args.command}: internal error: {text} (set "
-              "DRIFT_TESTBED_TRACEBACK=1 for the traceback, and please report it)",
-              file=sys.stderr)
-        return 1
+        return _internal_error(args, exc)
+
+
+def _internal_error(args, exc: Exception) -> int:
+    """Not bad input (that is a ConfigError), not the user's disk: a defect. One line for
+    the user, the traceback for whoever debugs it."""
+    if os.environ.get("DRIFT_TESTBED_TRACEBACK"):
+        raise exc
+    text = f"{type(exc).__name__}: {exc}".splitlines()[0][:300]
+    print(f"drift-testbed {args.command}: internal error: {text} (set "
+          "DRIFT_TESTBED_TRACEBACK=1 for the traceback, and please report it)",
+          file=sys.stderr)
+    return 1
 
 
 if __name__ == "__main__":

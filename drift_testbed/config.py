@@ -11,7 +11,9 @@ from __future__ import annotations
 import copy
 import dataclasses
 import math
+import os
 import re
+import stat
 import tomllib
 import types
 import typing
@@ -27,26 +29,84 @@ MAX_TEXT_FILE_BYTES = 1_000_000
 MAX_NESTING = 8
 
 
-def read_text_file(path: Path, what: str = "file") -> str:
-    """The file's text, or a ConfigError naming the file (missing, a folder, unreadable,
-    too large, not UTF-8)."""
+def _a(what: str) -> str:
+    return f"{'an' if what[:1].lower() in 'aeiou' else 'a'} {what}"
+
+
+def _kind_of(mode: int) -> str:
+    for test, name in ((stat.S_ISDIR, "a folder"), (stat.S_ISFIFO, "a FIFO (named pipe)"),
+                       (stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"),
+                       (stat.S_ISSOCK, "a socket")):
+        if test(mode):
+            return name
+    return "not a regular file"
+
+
+def _refuse(path: Path, mode: int, what: str):
+    kind = _kind_of(mode)
+    raise ConfigError(f"{path}: is {kind}, expected {_a(what)}" if kind.startswith("a ")
+                      else f"{path}: {kind}, expected {_a(what)}")
+
+
+def open_regular_file(path: Path, what: str = "file"):
+    """`path` opened for reading in binary mode, or a ConfigError naming the file if it is
+    missing, unreadable, or not a regular file (a folder, FIFO, device, socket): those are
+    refused before a byte is read, as reading a FIFO waits for a writer and a device such
+    as /dev/zero never ends. O_NONBLOCK: opening a FIFO does not wait for a writer."""
     path = Path(path)
     try:
-        if path.is_dir():
-            raise ConfigError(f"{path}: is a folder, expected a {what}")
-        size = path.stat().st_size
-        if size > MAX_TEXT_FILE_BYTES:
-            raise ConfigError(f"{path}: {size} bytes, larger than the {MAX_TEXT_FILE_BYTES} "
-                              f"bytes a {what} may have")
-        raw = path.read_bytes()
+        # stat first: opening a device can do something (a tape rewinds); fstat below
+        # again, for a file swapped in between
+        mode = os.stat(path).st_mode
+        if not stat.S_ISREG(mode):
+            _refuse(path, mode, what)
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0)
+                     | getattr(os, "O_CLOEXEC", 0))
     except FileNotFoundError:
         raise ConfigError(f"{path}: {what} not found") from None
+    except IsADirectoryError:
+        raise ConfigError(f"{path}: is a folder, expected {_a(what)}") from None
     except OSError as exc:
         raise ConfigError(f"{path}: cannot read: {exc.strerror or exc}") from None
     try:
+        mode = os.fstat(fd).st_mode
+        if not stat.S_ISREG(mode):
+            _refuse(path, mode, what)
+        if hasattr(os, "set_blocking"):
+            os.set_blocking(fd, True)
+        return os.fdopen(fd, "rb")
+    except BaseException:
+        os.close(fd)
+        raise
+
+
+def read_regular_file(path: Path, what: str = "file",
+                      max_bytes: int = MAX_TEXT_FILE_BYTES) -> bytes:
+    """The bytes of a regular file of at most max_bytes (see open_regular_file)."""
+    path = Path(path)
+    with open_regular_file(path, what) as fh:
+        try:
+            size = os.fstat(fh.fileno()).st_size
+            if size > max_bytes:
+                raise ConfigError(f"{path}: {size} bytes, larger than the {max_bytes} "
+                                  f"bytes {_a(what)} may have")
+            raw = fh.read(max_bytes + 1)  # bounded, should the file grow while read
+        except OSError as exc:
+            raise ConfigError(f"{path}: cannot read: {exc.strerror or exc}") from None
+    if len(raw) > max_bytes:
+        raise ConfigError(f"{path}: larger than the {max_bytes} bytes {_a(what)} may have")
+    return raw
+
+
+def read_text_file(path: Path, what: str = "file") -> str:
+    """The file's text, or a ConfigError naming the file (missing, not a regular file,
+    unreadable, too large, not UTF-8)."""
+    path = Path(path)
+    raw = read_regular_file(path, what)
+    try:
         return raw.decode("utf-8")
     except UnicodeDecodeError as exc:
-        raise ConfigError(f"{path}: not UTF-8 text (byte {exc.start}): is it a {what}?"
+        raise ConfigError(f"{path}: not UTF-8 text (byte {exc.start}): is it {_a(what)}?"
                           ) from None
 
 

@@ -26,7 +26,13 @@ from controller.nmpc import NmpcSettings
 from controller.supervisor import SupervisorSettings
 from controller.validation import check_fields, require, require_range, short_repr
 from controller.vehicle import VehicleParams
-from drift_testbed.config import apply_overrides, build, parse_toml, read_text_file
+from drift_testbed.config import (
+    apply_overrides,
+    build,
+    parse_toml,
+    read_regular_file,
+    read_text_file,
+)
 from drift_testbed.controllers.registry import DEFAULT_CONTROLLER, get_controller_spec
 from drift_testbed.plants.registry import get_plant_spec, not_modelled
 from drift_testbed.resources import scenarios_dir
@@ -356,11 +362,19 @@ def check_plant_fields(spec, plant_data: dict, where: str) -> None:
             raise ConfigError(f"{where}: plant.{key}: {not_modelled(spec, key)}")
 
 
+# a plant step of 0.1 us at 100 Hz; the plants step at 1 kHz (10 per sample)
+MAX_PLANT_STEPS_PER_SAMPLE = 1e5
+
+
 def check_time_base(sample_time_s: float, plant_step_s: float, where: str) -> None:
     """The controller samples every whole number (>= 1) of plant steps: rounding would let
     the plant clock drift from the controller clock, and a sample shorter than a plant
     step would freeze the plant."""
     ratio = sample_time_s / plant_step_s
+    if not ratio <= MAX_PLANT_STEPS_PER_SAMPLE:  # a tiny plant step: inf or a run of days
+        raise ConfigError(f"{where}: plant.timestep_s: {plant_step_s:g} s is more than "
+                          f"{MAX_PLANT_STEPS_PER_SAMPLE:g} plant steps per controller sample "
+                          f"({sample_time_s:g} s): the run would not end")
     n = round(ratio)
     if n < 1 or abs(ratio - n) > 1e-9 * ratio:
         raise ConfigError(f"{where}: nmpc.sample_time_s: {sample_time_s:g} s is not a whole "
@@ -381,6 +395,8 @@ def resolve(name_or_path: str) -> Path:
     if path.is_dir():
         raise ConfigError(f"{name_or_path}: is a folder, not a scenario file")
     if path.suffix == ".toml" or path.exists():
+        if path.exists() and not path.is_file():  # a FIFO or a device: never read
+            read_regular_file(path, "scenario file")
         if not path.is_file():
             raise ConfigError(f"{name_or_path}: scenario file not found")
         return path

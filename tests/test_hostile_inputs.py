@@ -17,6 +17,7 @@ from drift_testbed.commands.args import output_file, output_folder
 from drift_testbed.commands.plant_check import _speeds
 from drift_testbed.config import build, parse_toml
 from drift_testbed.controllers.assisted import _EquilibriumCache
+from drift_testbed.experiments.run_folder import record_folder
 from drift_testbed.plants import get_plant_spec
 from drift_testbed.scenario import read_scenario_file, scenario_from_dict, switch_plant
 from drift_testbed.sweep.plan import Vary, expand_all
@@ -303,6 +304,12 @@ def test_replay_of_a_convergence_folder_says_what_it_is(tmp_path, capsys):
 def test_replay_without_states_says_so(tmp_path, capsys):
     run = _run_folder(tmp_path)
     (run / "states.npz").unlink()
+    # the run wrote one: a folder without it is damaged, named as such
+    assert cli.main(["replay", str(run), "--record", str(tmp_path / "r.rrd")]) == 2
+    err = capsys.readouterr().err
+    assert "damaged run folder: missing states.npz" in err and err.count("\n") == 1
+    # a folder whose record has none (a layout without the archive): a box car, said
+    record_folder(run, "drift")
     assert cli.main(["replay", str(run), "--record", str(tmp_path / "r.rrd")]) == 0
     assert "no states.npz: box car" in capsys.readouterr().out
 

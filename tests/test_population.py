@@ -164,7 +164,7 @@ def test_a_small_population_on_two_workers_and_its_resume(tmp_path, capsys):
     runs = sorted(p.name for p in (out / "runs").iterdir())
     assert len(runs) == 4 and sum("-unassisted-" in r for r in runs) == 2
     kept = sorted(p.name for p in (out / "runs" / runs[0]).iterdir())
-    assert kept == ["metrics.json", "run.json", "timeseries.csv"]
+    assert kept == ["complete.json", "metrics.json", "run.json", "timeseries.csv"]
     capsys.readouterr()
     assert cli.main(args) == 0  # again: every run reused
     assert "(4 runs reused)" in capsys.readouterr().out

@@ -15,6 +15,7 @@ import pytest
 from controller.errors import ConfigError
 from drift_testbed import cli
 from drift_testbed.controllers.api import ControlOutput
+from drift_testbed.experiments.run_folder import record_folder
 from drift_testbed.plants.api import PlanarState
 from drift_testbed.plants.mujoco.plant import MujocoPlant
 from drift_testbed.sim.loop import LOOP_COLUMNS
@@ -299,6 +300,7 @@ def test_replay_of_a_run_without_archive_or_plant_record(recorded_run, tmp_path,
         shutil.copy(out / name, old / name)
     with np.load(out / "states.npz") as npz:
         np.savez(old / "states.npz", qpos=npz["qpos"], model_name=npz["model_name"])
+    record_folder(old, "drift")  # complete as it is
     assert cli.main(["replay", str(old), "--record", str(tmp_path / "old.rrd")]) == 0
     assert "default build of rwd_car" in capsys.readouterr().out
     rep = read_rrd(tmp_path / "old.rrd")
@@ -309,7 +311,8 @@ def test_replay_of_a_run_without_archive_or_plant_record(recorded_run, tmp_path,
 def test_replay_of_a_folder_without_a_run_is_one_line(tmp_path, capsys):
     assert cli.main(["replay", str(tmp_path), "--record", str(tmp_path / "x.rrd")]) == 2
     err = capsys.readouterr().err
-    assert "timeseries.csv not found" in err and err.count("\n") == 1
+    assert "incomplete run folder: no complete.json" in err and "timeseries.csv" in err
+    assert err.count("\n") == 1
 
 
 # --- without a closed loop: scripted inputs on the plant ---------------------------------------

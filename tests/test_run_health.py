@@ -13,6 +13,7 @@ import pytest
 
 from controller.errors import StateError
 from drift_testbed import cli
+from drift_testbed.experiments.run_folder import record_folder
 from drift_testbed.plants import registry
 from drift_testbed.plants.single_track import SingleTrackPlant
 
@@ -104,10 +105,13 @@ CASES = ([("replay", *c) for c in BROKEN_TIMESERIES + BROKEN_OTHERS]
 
 @pytest.mark.parametrize("command, files, message", CASES)
 def test_broken_run_folders_are_refused_in_one_line(tmp_path, capsys, command, files, message):
+    # each folder complete by its record (the files are what a writer left), so the
+    # readers' content checks are what refuses it
     run = tmp_path / "run"
     run.mkdir()
     for name, blob in files.items():
         (run / name).write_bytes(blob)
+    record_folder(run, "drift")
     args = (["replay", str(run), "--record", str(tmp_path / "x.rrd")] if command == "replay"
             else ["phase-plane", "--from", str(run), "--at", "0.01", "--out",
                   str(tmp_path / "p.png")])
@@ -121,6 +125,7 @@ def test_phase_plane_from_a_good_folder_writes_where_it_says(tmp_path, capsys):
     run = tmp_path / "run"
     run.mkdir()
     (run / "timeseries.csv").write_text(GOOD_CSV)
+    record_folder(run, "drift")
     out = tmp_path / "figs"
     out.mkdir()
     assert exit_code(["phase-plane", "--from", str(run), "--at", "0.01", "--out",

@@ -63,6 +63,15 @@ def parse_plant(text: str, overrides: list[str] | None = None):
     return spec, build(spec.params_class, values, f"plant {name!r}")
 
 
+def check_plant(text: str, overrides: list[str] | None = None):
+    """parse_plant, and a plant whose tyres can be measured (wheel data): ConfigError
+    otherwise, before anything is built or measured."""
+    spec, params = parse_plant(text, overrides)
+    if not spec.capabilities.wheel_data:
+        raise ConfigError(f"plant {spec.name!r} has no wheel data: its tyres cannot be measured")
+    return spec, params
+
+
 def _min_coverage(plant: Plant, current: float) -> float:
     if not plant.capabilities.contact_coverage:
         return current
@@ -75,10 +84,8 @@ def characterise(text: str, overrides: list[str] | None = None, *,
                  progress: Progress = quiet) -> Characterisation:
     """Every measurement of the module docstring on plant `text` (see parse_plant)."""
     vehicle = vehicle or VehicleParams()
-    spec, params = parse_plant(text, overrides)
+    spec, params = check_plant(text, overrides)
     plant = spec.build(params, vehicle=vehicle)
-    if not plant.capabilities.wheel_data:
-        raise ConfigError(f"plant {spec.name!r} has no wheel data: its tyres cannot be measured")
     L = vehicle.wheelbase_m
     cov = math.inf
     lateral = {}
@@ -215,6 +222,8 @@ def run_plant_check(plants: list[str], overrides: list[str] | None = None,
     """{"plants": {label: summary}}; with out_dir also plant_check.json and tyre_curves.png."""
     from drift_testbed.outputs import write_json
 
+    for p in plants:  # every plant checked before the first is measured
+        check_plant(p, overrides)
     results = [characterise(p, overrides, speeds=speeds, progress=progress) for p in plants]
     report = {"plants": {r.label: r.summary for r in results}}
     if out_dir is not None:

@@ -117,6 +117,7 @@ def _rerun(args):
 
 def report(res) -> int:
     from drift_testbed.experiments.drift import run_health
+    from drift_testbed.sim import interrupt
     from drift_testbed.sim.events import Termination
 
     m = res.metrics
@@ -141,7 +142,7 @@ def report(res) -> int:
     print(f"wrote {res.out}/{res.recorded_path.name} (replay: drift-testbed run "
           f"{res.recorded_path}), timeseries.csv, metrics.json, states.npz")
     if res.termination is Termination.INTERRUPTED:
-        return 130  # Ctrl-C: the files of what ran are written
+        return interrupt.exit_code()  # Ctrl-C or SIGTERM: the files of what ran are written
     if res.termination is Termination.ENDED_BY_DRIVER:
         return 0  # the person ended it (window, end key) or the recording filled up
     code, reason = run_health(m)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import sys
 from pathlib import Path
 
 from controller.errors import ConfigError
@@ -36,12 +37,25 @@ def register(sub) -> None:
     p.set_defaults(func=main)
 
 
-def _from_run(run_dir: Path, at: float) -> dict:
-    from drift_testbed.experiments.run_folder import read_timeseries
+def _from_run(run_dir: Path, at: float) -> tuple[dict, bool]:
+    """(the row at `at`, whether the run was interrupted) of a complete run folder."""
+    from drift_testbed.experiments.run_folder import (
+        interrupted_note,
+        open_run_folder,
+        read_metrics,
+        read_timeseries,
+    )
 
+    command = "phase-plane --from"
+    folder = open_run_folder(run_dir, command, kinds=("drift",))
     cols = ("time_s", "speed_mps", "sideslip_rad", "yaw_rate_radps", "applied_steer_rad",
             "applied_throttle_pct")
-    ts = read_timeseries(run_dir, "phase-plane --from", required=cols)
+    ts = read_timeseries(run_dir, command, required=cols)
+    metrics = read_metrics(run_dir, command)
+    folder.verify(command)
+    note = interrupted_note(folder, "phase-plane", metrics)
+    if note:
+        print(note, file=sys.stderr)
     t = ts["time_s"]
     if not t[0] <= at <= t[-1]:
         raise ConfigError(f"--at {at:g}: outside the run ({t[0]:g} .. {t[-1]:g} s)")
@@ -51,7 +65,7 @@ def _from_run(run_dir: Path, at: float) -> dict:
     if bad:
         raise ConfigError(f"phase-plane --from {run_dir}: no {', '.join(bad)} at t = "
                           f"{row['time_s']:g} s")
-    return row
+    return row, folder.interrupted
 
 
 def _run_controller(run_dir: Path) -> str | None:
@@ -78,14 +92,15 @@ def main(args) -> int:
         if any(v is not None for v in (args.speed, args.steer, args.throttle)):
             raise ConfigError("--from takes V, delta_w and tau from the run: leave out "
                               "--speed, --steer and --throttle")
-        row = _from_run(args.run_dir, args.at)
+        row, interrupted = _from_run(args.run_dir, args.at)
         speed, steer, throttle = (row["speed_mps"], row["applied_steer_rad"],
                                   row["applied_throttle_pct"])
         if not 1.0 < speed <= MAX_SPEED_MPS:
             raise ConfigError(f"phase-plane --from: V = {speed:g} m/s at t = "
                               f"{row['time_s']:g} s is outside (1, {MAX_SPEED_MPS:g}] m/s")
         state = (row["sideslip_rad"], row["yaw_rate_radps"])
-        title = f"{args.run_dir.name}: t = {row['time_s']:g} s"
+        title = (f"{args.run_dir.name}: t = {row['time_s']:g} s"
+                 + (" (an interrupted run)" if interrupted else ""))
     else:
         if args.at is not None:
             raise ConfigError("--at needs --from DIR")

@@ -79,6 +79,7 @@ def driver_model(assignments: list[str]):
 
 def main(args) -> int:
     from drift_testbed.drivers.population_study import run_population
+    from drift_testbed.sim import interrupt
 
     check_workers(args)
     model = driver_model(args.driver_model)
@@ -93,9 +94,11 @@ def main(args) -> int:
     if res.interrupted:
         print(f"interrupted: {s['drivers_finished']}/{s['drivers_planned']} drivers finished "
               f"and kept in {out}; run the same command again to continue", file=sys.stderr)
-        return 130
+        return interrupt.exit_code()
     progress.done()
-    print(f"{s['drivers_finished']}/{s['drivers_planned']} drivers ({res.reused} runs reused)")
+    damaged = f", {len(res.rerun_damaged)} rerun: damaged" if res.rerun_damaged else ""
+    print(f"{s['drivers_finished']}/{s['drivers_planned']} drivers ({res.reused} runs "
+          f"reused{damaged})")
     for arm in ("assisted", "unassisted"):
         rate, ci = s[f"{arm}_success_rate"], s[f"{arm}_success_ci95"]
         text = "-" if rate is None else (f"{100 * rate:.1f} % (95 % CI {100 * ci[0]:.1f}-"

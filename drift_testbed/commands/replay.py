@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import sys
+
 from drift_testbed.commands.args import integer, output_file
 from drift_testbed.commands.args import path as args_path
 
@@ -19,6 +21,8 @@ def register(sub) -> None:
 
 def main(args) -> int:
     from drift_testbed.experiments.run_folder import (
+        interrupted_note,
+        open_run_folder,
         read_json_object,
         read_metrics,
         read_states,
@@ -27,21 +31,29 @@ def main(args) -> int:
     from drift_testbed.viz.rerun.common import DEFAULT_SCENE_EVERY
     from drift_testbed.viz.rerun.replay import replay
 
-    # a broken or foreign folder is refused here, in one line, before a recording is opened
+    # a broken, foreign or incomplete folder is refused here, in one line, before a
+    # recording is opened: first its completion record, then each file's content, then
+    # each file against the record (a file cut or changed after the run)
+    folder = open_run_folder(args.run_dir, "replay", kinds=("drift",))
     # the car's state (and its pose where the file has one): what every recording draws,
     # so an empty, NaN or absurd cell there is a broken file
     state = ("speed_mps", "sideslip_rad", "yaw_rate_radps")
     read_timeseries(args.run_dir, "replay", required=("time_s", *state),
                     finite=(*state, "x_m", "y_m", "heading_rad"))
-    read_metrics(args.run_dir, "replay")
+    metrics = read_metrics(args.run_dir, "replay")
     read_states(args.run_dir, "replay")
     if (args.run_dir / "plant.json").exists():
         read_json_object(args.run_dir / "plant.json", "replay", "plant record")
+    folder.verify("replay")
+    note = interrupted_note(folder, "replay", metrics)
+    if note:
+        print(note, file=sys.stderr)
     out = output_file(args.record or args.run_dir / "recording.rrd", (".rrd",), "--record")
     summary = replay(args.run_dir, out, scene_every=args.scene_every or DEFAULT_SCENE_EVERY)
     car = (summary["car"] if summary["has_car"] else "no qpos in states.npz: box car"
            if (args.run_dir / "states.npz").is_file() else "no states.npz: box car")
     print(f"wrote {out}: {summary['samples']} samples, {summary['scene_frames']} scene frames, "
           f"{summary['events']} events, {summary['plans']} NMPC plans, "
-          f"{'wheel data' if summary['wheels'] else 'no wheel data'} ({car})")
+          f"{'wheel data' if summary['wheels'] else 'no wheel data'} ({car})"
+          + ("; an incomplete run: interrupted" if folder.interrupted else ""))
     return 0

@@ -71,6 +71,7 @@ def register(sub) -> None:
 
 def main(args) -> int:
     from controller.errors import ConfigError
+    from drift_testbed.sim import interrupt
     from drift_testbed.sweep import parse_vary, run_sweep
 
     check_workers(args)
@@ -88,10 +89,11 @@ def main(args) -> int:
     if res.interrupted:
         print(f"interrupted: {s['runs_finished']}/{s['runs_planned']} runs finished and kept "
               f"in {out}; run the same command again to continue", file=sys.stderr)
-        return 130
+        return interrupt.exit_code()
     progress.done()
     rate = s["success_rate"]
-    print(f"{s['runs_finished']}/{s['runs_planned']} runs ({res.skipped} reused), success "
+    damaged = f", {len(res.rerun_damaged)} rerun: damaged" if res.rerun_damaged else ""
+    print(f"{s['runs_finished']}/{s['runs_planned']} runs ({res.skipped} reused{damaged}), success "
           f"{s['successes']}/{s['runs_finished']}"
           + (f" = {100 * rate:.0f} %" if rate is not None else ""))
     for reason, count in s["failed_criteria"].items():

@@ -14,25 +14,26 @@ intervals.
 
 from __future__ import annotations
 
-import csv
 import dataclasses
-import json
 import math
+import sys
 from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 
 from controller.errors import ConfigError
+from drift_testbed.config import read_text_file
 from drift_testbed.controllers.registry import get_controller_spec
 from drift_testbed.drivers.population import DriverModel, draw_driver
 from drift_testbed.experiments.metrics import SETTLING_S, request_spans, scored_windows
-from drift_testbed.outputs import write_json
+from drift_testbed.folder_lock import lock_output_folder
+from drift_testbed.outputs import OutputError, describe_os_error, write_json, write_text
 from drift_testbed.stats import wilson_interval
 from drift_testbed.sweep.execute import build_scenario
 from drift_testbed.sweep.plan import MAX_RUNS, RunPlan, run_id_of
 from drift_testbed.sweep.run import execute_tasks
-from drift_testbed.sweep.store import write_csv
+from drift_testbed.sweep.store import StoredRun, scan_store, write_csv
 
 # Each driver is two runs; a sweep's run bound applies to the runs.
 MAX_DRIVERS = MAX_RUNS // 2
@@ -63,6 +64,8 @@ class PopulationOutcome:
     reused: int
     lost: list[str]
     interrupted: bool
+    #: stored runs that were damaged (files cut, emptied, not parsing) and so rerun
+    rerun_damaged: list[str] = dataclasses.field(default_factory=list)
 
 
 def plan_population(text: str, source: str, drivers: int, seed: int, model: DriverModel,
@@ -110,7 +113,7 @@ def run_population(scenario_path: Path, out: Path, *, drivers: int, seed: int,
                    progress: Callable[[float, str], None] | None = None) -> PopulationOutcome:
     model = model or DriverModel()
     base_overrides = list(base_overrides or [])
-    text = scenario_path.read_text()
+    text = read_text_file(scenario_path, "scenario file")
     source = str(scenario_path)
     nominal, sims, plans = plan_population(text, source, drivers, seed, model,
                                            base_overrides, plant)
@@ -118,14 +121,31 @@ def run_population(scenario_path: Path, out: Path, *, drivers: int, seed: int,
     # a model that does not compile stops before any work, in one line
     checked = [build_scenario(text, source, list(p.overrides), plant) for p in plans]
     checked[0].build_plant()
+    with lock_output_folder(out, "population"):  # one writer per folder, to the end
+        return _execute_population(out, text, source, nominal, sims, plans, drivers=drivers,
+                                   seed=seed, model=model, base_overrides=base_overrides,
+                                   plant=plant, workers=workers, scheduler=scheduler,
+                                   plots=plots, progress=progress)
+
+
+def _execute_population(out: Path, text: str, source: str, nominal, sims, plans, *,
+                        drivers: int, seed: int, model: DriverModel, base_overrides: list[str],
+                        plant, workers, scheduler, plots: bool,
+                        progress) -> PopulationOutcome:
     runs_dir = out / "runs"
-    runs_dir.mkdir(parents=True, exist_ok=True)
+    try:
+        runs_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(runs_dir, describe_os_error(exc), "nothing") from exc
     write_json(out / "population.json", {
         "scenario": source, "scenario_name": nominal.name, "plant": nominal.plant_name,
         "controller": nominal.controller, "drivers": drivers, "seed": seed,
         "set": base_overrides, "driver_model": dataclasses.asdict(model), "runs": len(plans)})
     _write_drivers_csv(out / "drivers.csv", sims)
-    done = {p.run_id for p in plans if (runs_dir / p.run_id / "run.json").is_file()}
+    scan = scan_store(runs_dir, plans, "population")
+    if scan.damaged:
+        print(f"drift-testbed population: {scan.damaged_text()}", file=sys.stderr)
+    done = set(scan.reusable)
     todo = [p for p in plans if p.run_id not in done]
     by_id = {p.run_id: p for p in plans}
     tasks = [{"run_id": p.run_id, "scenario_text": text, "scenario_source": source,
@@ -145,15 +165,20 @@ def run_population(scenario_path: Path, out: Path, *, drivers: int, seed: int,
         report()
 
     report(f", {len(done)} already done" if done else "")
-    lost, interrupted = execute_tasks(tasks, by_id, runs_dir, workers=workers,
-                                      scheduler=scheduler, on_stored=stored)
+    try:
+        lost, interrupted = execute_tasks(tasks, by_id, runs_dir, workers=workers,
+                                          scheduler=scheduler, on_stored=stored)
+    except OutputError as exc:
+        raise exc.with_kept(f"{finished} of {len(plans)} runs, each complete, in {runs_dir} "
+                            "(run the same command again to continue)") from None
     rows = collect_driver_rows(runs_dir, sims, plans)
     summary = summarise_population(rows, nominal, drivers, seed, model)
     _write_results_csv(out / "results.csv", rows)
     write_json(out / "summary.json", summary)
     if plots and rows:
         population_figures(out, rows, nominal.task)
-    return PopulationOutcome(rows, summary, finished - len(done), len(done), lost, interrupted)
+    return PopulationOutcome(rows, summary, finished - len(done), len(done), lost, interrupted,
+                             [rid for rid, _ in scan.damaged])
 
 
 # --- rows, summary, files -------------------------------------------------------------------
@@ -164,13 +189,8 @@ ARM_FIELDS = ["success", "failure_reason", "failed_criteria", "survived",
               "spun_out", "max_abs_sideslip_rad", "termination", "error"]
 
 
-def _read_arm(folder: Path) -> dict | None:
-    if not (folder / "run.json").is_file():
-        return None
-    rec = json.loads((folder / "run.json").read_text())
-    m = {}
-    if (folder / "metrics.json").is_file():
-        m = json.loads((folder / "metrics.json").read_text())
+def _arm(stored: StoredRun) -> dict:
+    rec, m = stored.record, stored.metrics or {}
     row = {**rec.get("metrics", {}), "termination": m.get("termination"),
            "survived": survived(m) if m else False,
            "failed_criteria": ";".join(rec.get("failed_criteria", []))}
@@ -180,12 +200,13 @@ def _read_arm(folder: Path) -> dict | None:
 
 
 def collect_driver_rows(runs_dir: Path, sims, plans) -> list[dict]:
-    """One row per driver whose two runs are both finished: behaviours + both arms."""
+    """One row per driver whose two runs are both stored whole: behaviours + both arms."""
+    scan = scan_store(runs_dir, plans, "population")
     by_driver: dict[int, dict] = {}
     for p in plans:
-        arm = _read_arm(runs_dir / p.run_id)
-        if arm is not None:
-            by_driver.setdefault(p.params["driver"], {})[p.params["arm"]] = arm
+        stored = scan.reusable.get(p.run_id)
+        if stored is not None:
+            by_driver.setdefault(p.params["driver"], {})[p.params["arm"]] = _arm(stored)
     rows = []
     for sim in sims:
         arms = by_driver.get(sim.index, {})
@@ -298,17 +319,13 @@ def _write_drivers_csv(path: Path, sims) -> None:
     if not sims:
         return
     cols = ["driver", "plant_seed", *sims[0].behaviour]
-    with open(path, "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=cols)
-        w.writeheader()
-        for s in sims:
-            w.writerow({"driver": s.index, "plant_seed": s.plant_seed,
-                        **{k: "" if v is None else v for k, v in s.behaviour.items()}})
+    write_csv(path, [{"driver": s.index, "plant_seed": s.plant_seed, **s.behaviour}
+                     for s in sims], cols)
 
 
 def _write_results_csv(path: Path, rows: list[dict]) -> None:
     if not rows:
-        path.write_text("")
+        write_text(path, "")
         return
     write_csv(path, rows, list(rows[0]))
 

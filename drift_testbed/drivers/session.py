@@ -32,6 +32,7 @@ from drift_testbed.drivers.live import (
 )
 from drift_testbed.drivers.recording import InputRecorder, dump_toml, recorded_scenario
 from drift_testbed.experiments.drift import DriftResult, score_run, write_drift_outputs
+from drift_testbed.folder_lock import lock_output_folder
 from drift_testbed.plants.api import PlanarState
 from drift_testbed.sim.events import Termination
 from drift_testbed.sim.loop import run_closed_loop
@@ -111,11 +112,23 @@ def drive(data: dict, source_name: str, spec: InputSpec, out: Path, *,
     if isinstance(source, KeyboardInput):
         # start from the scenario's initial wheel and pedal (e.g. cruising at 20 %)
         source.set_initial(sc.driver.steer(0.0), sc.driver.throttle(0.0))
-    viewer = None
     if not headless:
-        from drift_testbed.drivers.viewer import ViewerObserver, check_display
+        from drift_testbed.drivers.viewer import check_display
 
         check_display()
+    # the folder is taken (and made) once the drive can start: one writer per folder
+    with lock_output_folder(out, "drive"):
+        return _drive(data, sc, source_name, spec, out, headless=headless, source=source,
+                      rerun_observer=rerun_observer, sync_every=sync_every, plots=plots,
+                      pacing=pacing, progress=progress)
+
+
+def _drive(data: dict, sc, source_name: str, spec: InputSpec, out: Path, *,
+           headless: bool, source, rerun_observer, sync_every: int, plots: bool,
+           pacing: PacingSettings, progress) -> DriveOutcome:
+    viewer = None
+    if not headless:
+        from drift_testbed.drivers.viewer import ViewerObserver
     plant = sc.build_plant()
     plant.reset(PlanarState(speed_mps=sc.initial_speed_mps))
     controller = build_controller(sc)
@@ -143,7 +156,6 @@ def drive(data: dict, source_name: str, spec: InputSpec, out: Path, *,
         source.close()
     if recorder.samples == 0:
         raise ConfigError("the drive ended before its first sample: nothing to save")
-    out.mkdir(parents=True, exist_ok=True)
     recorded = recorded_scenario(data, recorder, recorded_name(sc.name))
     recorded_path = out / RECORDED_FILE
     header = (f"Recorded by `drift-testbed drive` ({spec.label}) on "
@@ -151,9 +163,11 @@ def drive(data: dict, source_name: str, spec: InputSpec, out: Path, *,
               f"from {source_name}: {recorder.samples} samples, {loop.termination.value}"
               f"{f' ({driver.ended_by})' if driver.ended_by else ''}.\n"
               f"Replay, sample for sample: drift-testbed run {recorded_path}")
-    recorded_path.write_text(dump_toml(recorded, header))
-    # the written file must load: it is the drive's record
-    rec_sc = scenario_mod.load(str(recorded_path))
+    recorded_text = dump_toml(recorded, header)
+    # the file to write must load (it is the drive's record): the same text, parsed as
+    # scenario.load would read it from the file
+    rec_sc = scenario_mod.scenario_from_dict(
+        scenario_mod.parse_scenario_text(recorded_text, str(recorded_path)), str(recorded_path))
     metrics = score_run(rec_sc, loop, plant)
     metrics["drive"] = {"input": spec.label, "ended_by": driver.ended_by,
                         "base_scenario": source_name, "recorded_scenario": RECORDED_FILE,
@@ -161,7 +175,8 @@ def drive(data: dict, source_name: str, spec: InputSpec, out: Path, *,
                         "viewer_frames": viewer.frames if viewer is not None else 0,
                         "realtime": pacer.report()}
     result = DriftResult(loop.recorder, metrics, loop.termination, loop.qpos)
-    write_drift_outputs(out, rec_sc, result, plots=plots)
+    write_drift_outputs(out, rec_sc, result, plots=plots,
+                        extra_files={RECORDED_FILE: recorded_text.encode("utf-8")})
     return DriveOutcome(out, recorded_path, metrics, driver.ended_by, loop.termination)
 
 

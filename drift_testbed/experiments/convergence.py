@@ -22,9 +22,12 @@ from controller.errors import ConfigError
 from controller.nmpc import RtiNmpc
 from drift_testbed.controllers.fixed_reference import FixedReferenceNmpc
 from drift_testbed.experiments.metrics import nmpc_summary
-from drift_testbed.outputs import write_json
+from drift_testbed.experiments.run_folder import RunFolderWriter
+from drift_testbed.folder_lock import lock_output_folder
+from drift_testbed.outputs import json_text
 from drift_testbed.plants.api import PlanarState
 from drift_testbed.scenario import Scenario
+from drift_testbed.sim import interrupt
 from drift_testbed.sim.events import Termination
 from drift_testbed.sim.loop import run_closed_loop
 from drift_testbed.sim.observer import RunInfo
@@ -136,34 +139,36 @@ def convergence_metrics(scenario: Scenario, runs: list, eq, wall: float) -> dict
 
 def write_convergence_outputs(out: Path, scenario, runs, metrics: dict,
                               plots: bool = True) -> list[Path]:
-    out.mkdir(parents=True, exist_ok=True)
-    write_json(out / "metrics.json", metrics)
-    written = [out / "metrics.json"]
-    csv_path = out / "timeseries.csv"
-    with open(csv_path, "w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(["run"] + (runs[0].recorder.columns if runs else []))
-        for r in runs:
-            r.recorder.write_rows(w, lead=[r.name])
-    written.append(csv_path)
-    if runs and plots:
-        from drift_testbed.viz.plots import convergence_figure
+    """metrics.json, timeseries.csv (one block per initial state) and (unless
+    plots=False) convergence.png, as a complete run folder (experiments.run_folder)."""
+    with RunFolderWriter(out, "convergence") as w:
+        w.write_bytes("metrics.json", json_text(metrics).encode())
+        with w.file("timeseries.csv") as path, open(path, "w", newline="") as fh:
+            writer = csv.writer(fh)
+            writer.writerow(["run"] + (runs[0].recorder.columns if runs else []))
+            for r in runs:
+                r.recorder.write_rows(writer, lead=[r.name])
+        if runs and plots:
+            from drift_testbed.viz.plots import convergence_figure
 
-        convergence_figure(runs, metrics["equilibrium"], out / "convergence.png",
-                           scenario.vehicle.steering_ratio)
-        written.append(out / "convergence.png")
-    return written
+            with w.file("convergence.png") as path:
+                convergence_figure(runs, metrics["equilibrium"], path,
+                                   scenario.vehicle.steering_ratio)
+        w.finish(termination=metrics["termination"])
+    return [out / name for name in w.staged]
 
 
 def run_convergence_scenario(scenario: Scenario, out: Path, progress=None,
                              observer_factory=None, plots: bool = True) -> int:
     """`drift-testbed run` for kind = "convergence"; returns the exit code."""
     runs: list = []
-    metrics = run_convergence(scenario, runs, progress, observer_factory)
-    write_convergence_outputs(out, scenario, runs, metrics, plots=plots)
+    with lock_output_folder(out, "run"):
+        metrics = run_convergence(scenario, runs, progress, observer_factory)
+        write_convergence_outputs(out, scenario, runs, metrics, plots=plots)
     if metrics["termination"] == Termination.INTERRUPTED.value:
-        print(f"interrupted: kept {len(runs)} run(s) in {out}", file=sys.stderr)
-        return 130
+        print(f"interrupted: kept {len(runs)} run(s) in {out} (termination: interrupted)",
+              file=sys.stderr)
+        return interrupt.exit_code()
     if progress is not None:
         progress.done()
     for r in metrics["runs"]:

@@ -16,9 +16,12 @@ import numpy as np
 
 from drift_testbed.controllers.registry import build_controller
 from drift_testbed.drivers import ScriptedDriver
-from drift_testbed.outputs import write_json
+from drift_testbed.experiments.run_folder import RunFolderWriter
+from drift_testbed.folder_lock import lock_output_folder
+from drift_testbed.outputs import json_text
 from drift_testbed.plants.api import PlanarState
 from drift_testbed.scenario import Scenario
+from drift_testbed.sim import interrupt
 from drift_testbed.sim.archive import StateArchive
 from drift_testbed.sim.events import Termination
 from drift_testbed.sim.loop import run_closed_loop
@@ -27,7 +30,8 @@ from drift_testbed.sim.recorder import Recorder
 from drift_testbed.tasks.api import verdict_line
 
 # Exit codes of `drift-testbed run` (README "Exit codes"). A spin-out is a result of the
-# experiment, not a failure of the run, so it exits 0 like a completed run.
+# experiment, not a failure of the run, so it exits 0 like a completed run. An interrupted
+# run exits 128 + the signal: 130 (Ctrl-C) here, 143 for SIGTERM (sim.interrupt.exit_code).
 EXIT_CODES = {Termination.COMPLETED: 0, Termination.SPUN_OUT: 0,
               Termination.PLANT_STOPPED: 3, Termination.CONTROLLER_ABORTED: 4,
               Termination.INTERRUPTED: 130, Termination.ENDED_BY_DRIVER: 0}
@@ -94,12 +98,10 @@ def run_health(metrics: dict) -> tuple[int, str | None]:
 
 
 def write_drift_outputs(out: Path, scenario: Scenario, result: DriftResult,
-                        plots: bool = True) -> None:
-    """timeseries.csv, metrics.json, states.npz, plant.json and (unless plots=False) the
-    figures."""
-    out.mkdir(parents=True, exist_ok=True)
-    result.recorder.write_csv(out / "timeseries.csv")
-    write_json(out / "metrics.json", result.metrics)
+                        plots: bool = True, extra_files: dict[str, bytes] | None = None) -> None:
+    """timeseries.csv, metrics.json, states.npz, plant.json, `extra_files` (a drive's
+    drive.toml) and (unless plots=False) the figures, as a complete run folder
+    (experiments.run_folder: each file renamed into place, complete.json last)."""
     rec = result.recorder
     arrays = {"time_s": rec.column("time_s"), "x_m": rec.column("x_m"),
               "y_m": rec.column("y_m"), "heading_rad": rec.column("heading_rad"),
@@ -109,13 +111,23 @@ def write_drift_outputs(out: Path, scenario: Scenario, result: DriftResult,
         arrays["qpos"] = result.qpos
         arrays["model_name"] = np.array(model)
     arrays.update(result.archive or {})
-    np.savez_compressed(out / "states.npz", **arrays)
-    # what a replay needs to rebuild the run's own car (drift_testbed.plants.make_plant)
-    (out / "plant.json").write_text(json.dumps(plant_record(scenario), indent=1) + "\n")
-    if plots:
-        from drift_testbed.viz.plots import drift_figures
+    with RunFolderWriter(out, "drift") as w:
+        with w.file("timeseries.csv") as path:
+            rec.write_csv(path)
+        for name, blob in (extra_files or {}).items():
+            w.write_bytes(name, blob)
+        with w.file("states.npz") as path, open(path, "wb") as fh:
+            np.savez_compressed(fh, **arrays)
+        # what a replay needs to rebuild the run's own car (drift_testbed.plants.make_plant)
+        w.write_bytes("plant.json", (json.dumps(plant_record(scenario), indent=1)
+                                     + "\n").encode())
+        w.write_bytes("metrics.json", json_text(result.metrics).encode())
+        if plots:
+            from drift_testbed.viz.plots import drift_figures
 
-        drift_figures(out, scenario, result.recorder, result.metrics)
+            with w.folder("the figures", first="time_history.png") as stage:
+                drift_figures(stage, scenario, rec, result.metrics)
+        w.finish(termination=result.metrics["termination"])
 
 
 def plant_record(scenario: Scenario) -> dict:
@@ -127,14 +139,16 @@ def plant_record(scenario: Scenario) -> dict:
 
 def run_drift_scenario(scenario: Scenario, out: Path, progress=None,
                        observer: RunObserver | None = None, plots: bool = True) -> int:
-    """`drift-testbed run` for kind = "drift": run, write, report; returns the exit code."""
-    result = run_drift(scenario, observer=observer, progress=progress)
-    write_drift_outputs(out, scenario, result, plots=plots)
+    """`drift-testbed run` for kind = "drift": run, write, report; returns the exit code.
+    The folder is locked for the whole run (one writer per folder)."""
+    with lock_output_folder(out, "run"):
+        result = run_drift(scenario, observer=observer, progress=progress)
+        write_drift_outputs(out, scenario, result, plots=plots)
     m = result.metrics
     if result.interrupted:
-        print(f"interrupted at t = {m['sim_duration_s']:.2f} s: files written so far are in "
-              f"{out}", file=sys.stderr)
-        return EXIT_CODES[Termination.INTERRUPTED]
+        print(f"interrupted at t = {m['sim_duration_s']:.2f} s: the run up to then is in "
+              f"{out} (termination: interrupted)", file=sys.stderr)
+        return interrupt.exit_code()
     if progress is not None:
         progress.done()
     act, deact = m["activated_at_s"], m["deactivated_at_s"]

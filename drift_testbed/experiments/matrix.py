@@ -6,13 +6,14 @@ processes.
 
 from __future__ import annotations
 
-import csv
 import dataclasses
 from pathlib import Path
 
 from controller.errors import ConfigError
 from drift_testbed.config import read_text_file
-from drift_testbed.outputs import write_json
+from drift_testbed.experiments.run_folder import write_run_folder
+from drift_testbed.folder_lock import lock_output_folder
+from drift_testbed.outputs import OutputError, write_csv_rows, write_json, write_text
 from drift_testbed.scenario import load, resolve
 from drift_testbed.sweep.execute import local_results
 from drift_testbed.tasks.api import verdict_of
@@ -77,21 +78,32 @@ def run_matrix(scenarios: list[str], plants: list[str], out: Path, *,
             tasks.append({"run_id": run_id, "scenario_text": text, "scenario_source": source,
                           "overrides": overrides, "plant": plant, "plots": plots,
                           "record": False})
+    with lock_output_folder(out, "matrix"):  # one writer per folder, to the end
+        cells = _run_cells(out, tasks, meta, workers, progress)
+        cells.sort(key=lambda c: order.get((c.scenario, c.plant), 0))
+        write_matrix(out, cells)
+    return cells
+
+
+def _run_cells(out: Path, tasks: list[dict], meta: dict, workers: int, progress) -> list[Cell]:
     cells: list[Cell] = []
     for res in local_results(tasks, max(1, min(workers, len(tasks)))):
         sc = meta[res["run_id"]]
         plant = res["run_id"].split("/", 1)[1]
-        folder = out / sc.name / plant
-        folder.mkdir(parents=True, exist_ok=True)
-        for fname, blob in res.get("files", {}).items():
-            (folder / fname).write_bytes(blob)
+        if res.get("files"):
+            # each cell a complete run folder (experiments.run_folder), replaced whole
+            m = res.get("metrics") or {}
+            try:
+                write_run_folder(out / sc.name / plant, res["files"], kind="drift",
+                                 termination=m.get("termination"))
+            except OutputError as exc:
+                raise exc.with_kept(f"{len(cells)} of {len(tasks)} cells' run folders in "
+                                    f"{out} (no matrix table)") from None
         err = res.get("error") or res.get("lost") or ("interrupted" if res.get("interrupted")
                                                       else "")
         cells.append(cell_of(sc.name, plant, res.get("metrics"), err))
         if progress is not None:
             progress(len(cells) / len(tasks), f"{sc.name} on {plant}")
-    cells.sort(key=lambda c: order.get((c.scenario, c.plant), 0))
-    write_matrix(out, cells)
     return cells
 
 
@@ -121,11 +133,7 @@ def markdown_table(cells: list[Cell]) -> str:
 def write_matrix(out: Path, cells: list[Cell]) -> None:
     out.mkdir(parents=True, exist_ok=True)
     rows = [c.row() for c in cells]
-    with open(out / "matrix.csv", "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(rows[0]) if rows else ["scenario"])
-        w.writeheader()
-        for r in rows:
-            w.writerow({k: "" if v is None else v for k, v in r.items()})
+    write_csv_rows(out / "matrix.csv", rows, list(rows[0]) if rows else ["scenario"])
     tasks = {}
     for c in cells:
         v = verdict_of(c.metrics)
@@ -134,4 +142,4 @@ def write_matrix(out: Path, cells: list[Cell]) -> None:
     write_json(out / "matrix.json", {
         "tasks": tasks, "passed": sum(c.passed for c in cells), "cells": len(cells),
         "rows": rows})
-    (out / "matrix.md").write_text(markdown_table(cells) + "\n")
+    write_text(out / "matrix.md", markdown_table(cells) + "\n")

@@ -21,6 +21,9 @@ import math
 from controller.errors import StateError
 from controller.validation import check_fields, require, require_range, short_repr
 
+# the least friction scale: a tyre of mu 1 on wet ice
+MIN_FRICTION_SCALE = 0.05
+
 
 @dataclasses.dataclass(frozen=True)
 class CommonPlantParams:
@@ -60,8 +63,11 @@ class CommonPlantParams:
         check_fields(self)
         # Bounds wide enough for any robustness study, narrow enough that the
         # plants stay physical (a negative or zero mu, mass or motor is no car).
+        # a lower bound: the tyres' peak forces divide by mu F_z (a tiny positive scale
+        # divided by zero)
         for name in ("friction_scale", "front_friction_scale", "rear_friction_scale"):
-            require(0 < getattr(self, name) <= 3.0, self, name, "must be in (0, 3]")
+            require_range(self, name, MIN_FRICTION_SCALE, 3.0,
+                          why="wet ice on a tyre of mu 1; the tyre models divide by it")
         require(0.2 <= self.mass_scale <= 5.0, self, "mass_scale", "must be in [0.2, 5]")
         require(0.2 <= self.yaw_inertia_scale <= 5.0, self, "yaw_inertia_scale",
                 "must be in [0.2, 5]")
@@ -81,6 +87,9 @@ class CommonPlantParams:
         require_range(self, "friction_step_scale", 0.0, 3.0, low_open=True)
         require(step is not None or self.friction_step_scale == 1.0, self,
                 "friction_step_scale", "needs friction_step_time_s (when the step happens)")
+        require(self.friction_scale * self.friction_step_scale >= MIN_FRICTION_SCALE, self,
+                "friction_step_scale", f"friction_scale x friction_step_scale must be >= "
+                f"{MIN_FRICTION_SCALE} (the friction after the step; wet ice)")
 
 
 #: the two fields of the friction step (capability PlantCapabilities.friction_step)

@@ -23,7 +23,7 @@ from controller.errors import ConfigError, StateError
 from drift_testbed.controllers.api import Controller
 from drift_testbed.plants.api import Plant
 from drift_testbed.sim.events import Event, EventKind, Level, Termination
-from drift_testbed.sim.interrupt import SigintFlag
+from drift_testbed.sim.interrupt import SigintFlag, interrupt_text
 from drift_testbed.sim.observer import RunInfo, RunObserver
 from drift_testbed.sim.recorder import Recorder
 from drift_testbed.tasks.api import Task, spin_out
@@ -156,7 +156,7 @@ def run_closed_loop(plant: Plant, controller: Controller, duration_s: float, *,
                             f"ended by the driver: {exc}"))
             except KeyboardInterrupt:
                 termination = Termination.INTERRUPTED
-                event(Event(t, EventKind.INTERRUPTED, Level.WARN, "interrupted by the user"))
+                event(Event(t, EventKind.INTERRUPTED, Level.WARN, interrupt_text()))
             except StateError as exc:
                 termination = Termination.PLANT_STOPPED
                 event(Event(plant.time_s, EventKind.PLANT_STOPPED, Level.ERROR,

@@ -8,6 +8,9 @@ controllers through the entry-point registries of their own environment.
 
 from __future__ import annotations
 
+import contextlib
+import os
+import signal
 import sys
 import tempfile
 import threading
@@ -105,8 +108,10 @@ def local_results(tasks: list[dict], workers: int):
     import multiprocessing as mp
 
     # spawn: workers start clean (no inherited MuJoCo/CasADi state or threads), the
-    # same situation as on Dask workers.
-    ex = cf.ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"))
+    # same situation as on Dask workers. Each worker ends itself when this process is
+    # gone (exit_with_parent): a killed sweep leaves no orphans computing.
+    ex = cf.ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"),
+                                initializer=exit_with_parent, initargs=(os.getpid(),))
     futures = [ex.submit(execute_run, t) for t in tasks]
     done = False
     try:
@@ -120,6 +125,27 @@ def local_results(tasks: list[dict], workers: int):
             _stop_workers(ex)
 
 
+# how often a pool worker checks that the sweep's process is still there
+PARENT_CHECK_S = 0.5
+
+
+def exit_with_parent(parent_pid: int) -> None:
+    """Pool worker initializer: a daemon thread that ends this worker at once when the
+    process that started it is gone (SIGKILL, a crash: nothing else would stop a worker
+    mid-run, and it would compute on for minutes). The parent is gone when this process
+    was handed to another (getppid changes: init or a subreaper). A thread, not
+    prctl(PR_SET_PDEATHSIG): that fires when the *thread* that started the worker ends,
+    which in a process pool is not the main thread."""
+
+    def watch() -> None:
+        while True:
+            time.sleep(PARENT_CHECK_S)
+            if os.getppid() != parent_pid:
+                os._exit(1)  # no cleanup owed to anyone: the run is not kept
+
+    threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
+
+
 def _stop_workers(ex) -> None:
     """An interrupted sweep: a terminal's Ctrl-C reached the workers too (same process
     group) and they end their run within a step; a SIGINT sent to this process alone
@@ -127,12 +153,33 @@ def _stop_workers(ex) -> None:
     WORKER_STOP_S, then terminate what is left (their unfinished runs were not kept
     anyway: a resumed sweep recomputes them)."""
     processes = list(getattr(ex, "_processes", {}).values())  # CPython's pool internals
-    ex.shutdown(wait=False, cancel_futures=True)
-    _wait_for_exit(processes, WORKER_STOP_S)
-    for proc in processes:
-        if proc.exitcode is None:
-            proc.terminate()
-    _wait_for_exit(processes, 5.0)
+    with _broken_pipes_ignored():
+        ex.shutdown(wait=False, cancel_futures=True)
+        _wait_for_exit(processes, WORKER_STOP_S)
+        for proc in processes:
+            if proc.exitcode is None:
+                proc.terminate()
+        _wait_for_exit(processes, 5.0)
+        manager = getattr(ex, "_executor_manager_thread", None)
+        if manager is not None:
+            manager.join(5.0)
+
+
+@contextlib.contextmanager
+def _broken_pipes_ignored():
+    """SIGPIPE ignored while a stopped pool winds down: its manager thread writes to the
+    pipes of workers that are gone, and the command line's SIGPIPE default (cli) would
+    kill the sweep there instead of letting it keep its results (an EPIPE the pool
+    handles)."""
+    if (not hasattr(signal, "SIGPIPE")
+            or threading.current_thread() is not threading.main_thread()):
+        yield
+        return
+    previous = signal.signal(signal.SIGPIPE, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGPIPE, previous)
 
 
 def _wait_for_exit(processes, seconds: float) -> None:

@@ -26,6 +26,9 @@ from collections.abc import Callable
 from pathlib import Path
 
 from controller.errors import ConfigError
+from drift_testbed.config import read_text_file
+from drift_testbed.folder_lock import lock_output_folder
+from drift_testbed.outputs import OutputError, describe_os_error, write_json
 from drift_testbed.sweep import oracle as oracle_mod
 from drift_testbed.sweep.execute import (
     build_scenario,
@@ -35,7 +38,7 @@ from drift_testbed.sweep.execute import (
 )
 from drift_testbed.sweep.plan import Vary, expand_all, plan_runs
 from drift_testbed.sweep.plots import sweep_figures
-from drift_testbed.sweep.store import collect_rows, read_run, store_run, write_results_csv
+from drift_testbed.sweep.store import collect_rows, scan_store, store_run, write_results_csv
 from drift_testbed.sweep.summary import summarise
 
 # --- the sweep -----------------------------------------------------------------------------
@@ -48,6 +51,8 @@ class SweepOutcome:
     lost: list[str]
     interrupted: bool
     summary: dict
+    #: stored runs that were damaged (files cut, emptied, not parsing) and so rerun
+    rerun_damaged: list[str] = dataclasses.field(default_factory=list)
 
 
 def run_sweep(scenario_path: Path, varies: list[Vary], out: Path, *,
@@ -61,13 +66,12 @@ def run_sweep(scenario_path: Path, varies: list[Vary], out: Path, *,
     runs each failed draw again with the model told the truth and classes the failure
     (drift_testbed.sweep.oracle)."""
     base_overrides = list(base_overrides or [])
-    text = scenario_path.read_text()
+    text = read_text_file(scenario_path, "scenario file")
     source = str(scenario_path)
     nominal = build_scenario(text, source, base_overrides, plant)
     if nominal.kind != "drift":
         raise ConfigError(f"{scenario_path}: sweeps need kind = 'drift', got {nominal.kind!r}")
-    spec_of_plant = nominal.plant_spec
-    plans = plan_runs(text, spec_of_plant, varies, base_overrides, samples, seed, nominal.seed)
+    plans = plan_runs(text, nominal.plant_spec, varies, base_overrides, samples, seed, nominal.seed)
     # Every run's scenario is built once here, so a bad key or value stops the sweep
     # before any work (exit 2), not in a worker minutes later; the first run's plant is
     # built too (a model that does not compile is then one line, not N failed runs).
@@ -79,10 +83,23 @@ def run_sweep(scenario_path: Path, varies: list[Vary], out: Path, *,
               "(drift_testbed.viz.rerun) is not available", file=sys.stderr)
         record_failures = False
 
-    runs_dir = out / "runs"
-    runs_dir.mkdir(parents=True, exist_ok=True)
-    from drift_testbed.outputs import write_json
+    with lock_output_folder(out, "sweep"):  # one writer per folder, for the whole sweep
+        return _execute_sweep(out, plans, text, source, nominal, varies, base_overrides,
+                              samples=samples, seed=seed, workers=workers,
+                              scheduler=scheduler, plots=plots, sweep_plots=sweep_plots,
+                              record_failures=record_failures, plant=plant, oracle=oracle,
+                              progress=progress)
 
+
+def _execute_sweep(out: Path, plans, text: str, source: str, nominal, varies, base_overrides,
+                   *, samples, seed, workers, scheduler, plots, sweep_plots, record_failures,
+                   plant, oracle, progress) -> SweepOutcome:
+    spec_of_plant = nominal.plant_spec
+    runs_dir = out / "runs"
+    try:
+        runs_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(runs_dir, describe_os_error(exc), "nothing") from exc
     spec = {"scenario": source, "scenario_name": nominal.name,
             "plant": nominal.plant_name, "vary": [dataclasses.asdict(v) for v in varies],
             "set": base_overrides, "samples": samples, "seed": seed,
@@ -91,7 +108,10 @@ def run_sweep(scenario_path: Path, varies: list[Vary], out: Path, *,
             "runs": len(plans)}
     write_json(out / "sweep.json", spec)
 
-    done = {p.run_id for p in plans if (runs_dir / p.run_id / "run.json").is_file()}
+    scan = scan_store(runs_dir, plans)
+    if scan.damaged:
+        print(f"drift-testbed sweep: {scan.damaged_text()}", file=sys.stderr)
+    done = set(scan.reusable)
     todo = [p for p in plans if p.run_id not in done]
     by_id = {p.run_id: p for p in plans}
     tasks = [{"run_id": p.run_id, "scenario_text": text, "scenario_source": source,
@@ -99,7 +119,7 @@ def run_sweep(scenario_path: Path, varies: list[Vary], out: Path, *,
               "record": record_failures}
              for p in todo]
     finished = len(done)
-    failed = sum(not read_run(runs_dir / i)["success"] for i in done)
+    failed = sum(not scan.reusable[i].record["success"] for i in done)
 
     def report(detail: str) -> None:
         if progress is not None:
@@ -114,26 +134,35 @@ def run_sweep(scenario_path: Path, varies: list[Vary], out: Path, *,
         failed += not res["success"]
         report("")
 
-    lost, interrupted = execute_tasks(tasks, by_id, runs_dir, workers=workers,
-                                      scheduler=scheduler, on_stored=stored)
-    rows = collect_rows(out, plans)
-    extra: list[str] = []
-    attribution = None
-    if oracle and not interrupted:
-        told = oracle_mod.oracle_plans(plans, rows, text, spec_of_plant, nominal.vehicle)
-        for p in told:  # a bad oracle override is one line before any oracle work
-            build_scenario(text, source, list(p.overrides), plant)
-        left = [p for p in told if not (runs_dir / p.run_id / "run.json").is_file()]
-        report(f", {len(left)} oracle runs" if left else "")
-        more_lost, interrupted = execute_tasks(
-            [{"run_id": p.run_id, "scenario_text": text, "scenario_source": source,
-              "overrides": list(p.overrides), "plant": plant, "plots": False, "record": False}
-             for p in left], {p.run_id: p for p in told}, runs_dir, workers=workers,
-            scheduler=scheduler)
-        lost += more_lost
-        oracle_mod.attribute(rows, plans, told, collect_rows(out, told))
-        attribution = oracle_mod.summary(rows)
-        extra = ["oracle_success", "failure_class"]
+    def kept() -> str:
+        return (f"{finished} of {len(plans)} runs, each complete, in {runs_dir} (run the "
+                "same command again to continue)")
+
+    try:
+        lost, interrupted = execute_tasks(tasks, by_id, runs_dir, workers=workers,
+                                          scheduler=scheduler, on_stored=stored)
+        rows = collect_rows(out, plans)
+        extra: list[str] = []
+        attribution = None
+        if oracle and not interrupted:
+            told = oracle_mod.oracle_plans(plans, rows, text, spec_of_plant, nominal.vehicle)
+            for p in told:  # a bad oracle override is one line before any oracle work
+                build_scenario(text, source, list(p.overrides), plant)
+            told_scan = scan_store(runs_dir, told)
+            left = [p for p in told if p.run_id not in told_scan.reusable]
+            report(f", {len(left)} oracle runs" if left else "")
+            more_lost, interrupted = execute_tasks(
+                [{"run_id": p.run_id, "scenario_text": text, "scenario_source": source,
+                  "overrides": list(p.overrides), "plant": plant, "plots": False,
+                  "record": False}
+                 for p in left], {p.run_id: p for p in told}, runs_dir, workers=workers,
+                scheduler=scheduler)
+            lost += more_lost
+            oracle_mod.attribute(rows, plans, told, collect_rows(out, told))
+            attribution = oracle_mod.summary(rows)
+            extra = ["oracle_success", "failure_class"]
+    except OutputError as exc:
+        raise exc.with_kept(kept()) from None
     names = [v.name for v in expand_all(varies, spec_of_plant)]
     write_results_csv(out / "results.csv", rows, names, extra)
     summary = summarise(rows, names, len(plans), nominal.task)
@@ -142,7 +171,8 @@ def run_sweep(scenario_path: Path, varies: list[Vary], out: Path, *,
     write_json(out / "summary.json", summary)
     if sweep_plots and rows:
         sweep_figures(out, rows, names, nominal.task)
-    return SweepOutcome(rows, finished - len(done), len(done), lost, interrupted, summary)
+    return SweepOutcome(rows, finished - len(done), len(done), lost, interrupted, summary,
+                        [rid for rid, _ in scan.damaged])
 
 
 def execute_tasks(tasks: list[dict], plans_by_id: dict, runs_dir: Path, *,
