@@ -253,7 +253,8 @@ def test_a_rerun_into_a_folder_replaces_the_record_with_its_own(run_copy):
 DRIVE_SCRIPT = "time_s,steer_wheel_rad,throttle_pct\n0,0,20\n0.2,0,20\n"
 
 
-@pytest.mark.parametrize("command", ["run", "sweep", "population", "matrix", "drive"])
+@pytest.mark.parametrize("command", ["run", "sweep", "population", "matrix", "drive",
+                                     "score"])
 def test_a_second_writer_is_refused_at_once(tmp_path, capsys, command):
     out = tmp_path / "out"
     script = tmp_path / "drive.csv"
@@ -268,6 +269,8 @@ def test_a_second_writer_is_refused_at_once(tmp_path, capsys, command):
                    "--quiet", "--out", str(out)],
         "drive": ["drive", str(SHORT), "--plant", "single-track", "--headless", "--input",
                   f"script:{script}", "--realtime-factor", "0", "--quiet", "--out", str(out)],
+        "score": ["score", "--quick", "--plants", "single-track", "--quiet", "--out",
+                  str(out)],
     }[command]
     with lock_output_folder(out, "test-holder"):
         assert exit_code(args) == 2

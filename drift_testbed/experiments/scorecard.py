@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import sys
 from collections.abc import Callable
 from pathlib import Path
 
@@ -32,7 +33,8 @@ from drift_testbed.drivers.population_study import (
     summarise_population,
 )
 from drift_testbed.experiments.matrix import DEFAULT_SCENARIOS, ROAD_SCENARIOS, cell_of
-from drift_testbed.outputs import write_json
+from drift_testbed.folder_lock import lock_output_folder
+from drift_testbed.outputs import write_json, write_text
 from drift_testbed.plants.registry import get_plant_spec
 from drift_testbed.scenario import resolve
 from drift_testbed.stats import wilson_interval
@@ -40,7 +42,7 @@ from drift_testbed.sweep import oracle as oracle_mod
 from drift_testbed.sweep.execute import build_scenario
 from drift_testbed.sweep.plan import RunPlan, Vary, plan_runs, run_id_of
 from drift_testbed.sweep.run import execute_tasks
-from drift_testbed.sweep.store import collect_rows
+from drift_testbed.sweep.store import collect_rows, read_stored_run, scan_store
 from drift_testbed.tasks.api import verdict_of
 
 BASE_SCENARIO = "paper-drift"
@@ -167,11 +169,24 @@ def run_score(controller: str, plants: list[str], out: Path, *, suite: Suite = F
     for st in studies:  # every run's scenario checked before any work (one line, exit 2)
         for p in st.plans:
             build_scenario(st.text, st.source, list(p.overrides), st.plant)
+    with lock_output_folder(out, "score"):  # one writer per folder, to the end
+        return _run_score(controller, plants, out, studies, suite=suite, base=base,
+                          oracle=oracle, workers=workers, scheduler=scheduler,
+                          progress=progress)
+
+
+def _run_score(controller: str, plants: list[str], out: Path, studies: list[Study], *,
+               suite: Suite, base: list[str], oracle: bool, workers, scheduler,
+               progress) -> dict:
     runs_dir = out / "runs"
     runs_dir.mkdir(parents=True, exist_ok=True)
+    # a stored run is reused only whole (sweep.store): a damaged one is rerun, and said
+    scan = scan_store(runs_dir, [p for st in studies for p in st.plans], "score")
+    if scan.damaged:
+        print(f"drift-testbed score: {scan.damaged_text()}", file=sys.stderr)
 
-    def done(run_id: str) -> bool:
-        return (runs_dir / run_id / "run.json").is_file()
+    def done(run_id: str) -> bool:  # the oracle's runs are not in the first scan
+        return run_id in scan.reusable or _stored(out, run_id) is not None
 
     by_id = {p.run_id: p for st in studies for p in st.plans}
     tasks = [t for st in studies for t in _tasks(st, done)]
@@ -277,9 +292,17 @@ def scorecard(controller: str, suite: Suite, plants: list[str], studies: list[St
     return card
 
 
+def _stored(out: Path, run_id: str):
+    """The stored run (sweep.store.read_stored_run), None if absent or damaged."""
+    try:
+        return read_stored_run(out / "runs" / run_id, "score")
+    except ConfigError:
+        return None
+
+
 def _metrics(out: Path, run_id: str) -> dict | None:
-    f = out / "runs" / run_id / "metrics.json"
-    return json.loads(f.read_text()) if f.is_file() else None
+    stored = _stored(out, run_id)
+    return None if stored is None else stored.metrics
 
 
 def _timing(out: Path, studies: list[Study]) -> dict:
@@ -385,7 +408,7 @@ def figure(card: dict, path: Path) -> None:
 
 def write_scorecard(out: Path, card: dict) -> None:
     write_json(out / "scorecard.json", card)
-    (out / "scorecard.md").write_text(markdown(card) + "\n")
+    write_text(out / "scorecard.md", markdown(card) + "\n")
     if card["studies"]:
         figure(card, out / "scorecard.png")
 
