@@ -303,8 +303,9 @@ def test_a_full_disk_is_said_in_one_line(tmp_path, capsys):
                              capture_output=True, text=True, timeout=240, env=child_env())
         assert res.returncode == 1, res.stderr
         last = res.stderr.strip().splitlines()[-1]
-        assert last.startswith(f"drift-testbed run: cannot write {out}/") and (
-            ": no space left on device; kept: " in last), last
+        # the file, or the folder where the figures' writer removed its half-written one
+        assert last.startswith(f"drift-testbed run: cannot write {out}") and (
+            ": no space left on device" in last and "; kept: " in last), last
         assert "internal error" not in res.stderr and "Traceback" not in res.stderr
         assert_refused(out, tmp_path, capsys, "incomplete run folder")
 

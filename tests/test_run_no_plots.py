@@ -21,6 +21,8 @@ def test_run_without_plots_writes_the_data_only(scenario, data, tmp_path, capsys
     assert cli.main([*args, "--no-plots", "--out", str(tmp_path / "bare")]) == 0
     wrote = capsys.readouterr().out.splitlines()[-1]
     assert wrote.startswith("wrote ") and wrote.endswith(data[-1])  # no "and plots"
-    assert sorted(p.name for p in (tmp_path / "bare").iterdir()) == sorted(data)
+    # and the folder's completion record (complete.json); hidden: its writer's lock file
+    assert sorted(p.name for p in (tmp_path / "bare").iterdir()
+                  if not p.name.startswith(".")) == sorted([*data, "complete.json"])
     assert cli.main([*args, "--out", str(tmp_path / "full")]) == 0
     assert list((tmp_path / "full").glob("*.png"))

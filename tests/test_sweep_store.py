@@ -122,9 +122,8 @@ def test_a_resume_reruns_each_damaged_run_and_rebuilds_the_results(tmp_path, cap
         assert f"4/4 runs ({4 - n} reused, {n} rerun: damaged)" in captured.out
         again = _read(out / "results.csv")
         assert _deterministic(again) == _deterministic(first)
-        rebuilt = json.loads((out / "summary.json").read_text())
-        assert rebuilt["runs_finished"] == summary["runs_finished"] == 4
-        assert rebuilt["failure_reasons"] == summary["failure_reasons"]
+        # the summary has no timing in it: rebuilt from the store, it is the same
+        assert json.loads((out / "summary.json").read_text()) == summary
     # and the whole store again: nothing left to rerun
     assert cli.main(args) == 0
     assert "4/4 runs (4 reused)" in capsys.readouterr().out
