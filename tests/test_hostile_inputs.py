@@ -429,3 +429,15 @@ def test_a_population_on_a_scenario_without_a_held_request_is_refused(tmp_path, 
     assert rc == 2
     assert "never holds a steering request" in err and err.count("\n") == 1
     assert not (tmp_path / "pop" / "summary.json").exists()
+
+
+@pytest.mark.parametrize("plants", [["single-track", "nosuch"],
+                                    ["single-track", "single-track:friction_scale=9"]])
+def test_plant_check_checks_every_plant_before_measuring_any(capsys, plants):
+    args = ["plant-check"]
+    for p in plants:
+        args += ["--plant", p]
+    assert cli.main(args) == 2
+    err = capsys.readouterr().err
+    # refused before the first plant's measurements began (their progress lines)
+    assert "tyre sweep" not in err and len(err.strip().splitlines()) == 1, err
