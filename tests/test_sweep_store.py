@@ -92,9 +92,11 @@ def _deterministic(rows: list[dict]) -> list[dict]:
 @pytest.mark.slow
 def test_a_resume_reruns_each_damaged_run_and_rebuilds_the_results(tmp_path, capsys):
     out = tmp_path / "sweep"
-    # 3.5 s on the nominal plant: activation at 3 s, so the rows have numbers to compare
+    # 3.5 s on the nominal plant: activation at 3 s, so the rows have numbers to compare;
+    # each run's figures too, so that every kind of stored file is damaged below
     args = ["sweep", str(SHORT), "--plant", "single-track", "--set", "duration_s=3.5",
-            "--vary", "friction=0.8:1.0:4", "--workers", "2", "--quiet", "--out", str(out)]
+            "--vary", "friction=0.8:1.0:4", "--plots", "--workers", "2", "--quiet",
+            "--out", str(out)]
     assert cli.main(args) == 0
     capsys.readouterr()
     first = _read(out / "results.csv")

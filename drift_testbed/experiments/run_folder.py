@@ -136,7 +136,8 @@ class RunFolderWriter:
         try:
             self.out.mkdir(parents=True, exist_ok=True)
             remove_stale_stages(self.out)
-            self.stage = Path(tempfile.mkdtemp(prefix=STAGE_PREFIX, dir=self.out))
+            self.stage = Path(tempfile.mkdtemp(prefix=f"{STAGE_PREFIX}{os.getpid()}-",
+                                               dir=self.out))
         except OSError as exc:
             raise OutputError(Path(exc.filename or self.out), describe_os_error(exc),
                               self._kept_text([])) from exc
@@ -312,10 +313,23 @@ def _check_name(name: str) -> None:
 
 
 def remove_stale_stages(out: Path) -> None:
-    """Staging folders a killed writer left (the caller holds the folder's lock)."""
+    """Staging folders a killed writer left: those of a process that is gone (the name
+    holds the writer's pid; a writer that holds the folder's lock is the only live one)."""
     for entry in os.scandir(out):
         if entry.name.startswith(STAGE_PREFIX) and entry.is_dir(follow_symlinks=False):
-            shutil.rmtree(entry.path, ignore_errors=True)
+            pid = entry.name[len(STAGE_PREFIX):].split("-", 1)[0]
+            if not (pid.isdigit() and _alive(int(pid))) or int(pid) == os.getpid():
+                shutil.rmtree(entry.path, ignore_errors=True)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except OSError:  # it exists, owned by another user
+        return True
+    return True
 
 
 # --- writing a whole folder at once (sweep and population runs, matrix cells) ----------------
