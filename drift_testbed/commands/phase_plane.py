@@ -70,12 +70,9 @@ def _from_run(run_dir: Path, at: float) -> tuple[dict, bool]:
 
 def _run_controller(run_dir: Path) -> str | None:
     """The controller a run folder's metrics.json names (None if it names none)."""
-    import json
+    from drift_testbed.experiments.run_folder import read_metrics
 
-    try:
-        name = json.loads((run_dir / "metrics.json").read_text()).get("controller")
-    except (OSError, ValueError, AttributeError):
-        return None
+    name = read_metrics(run_dir, "phase-plane --from").get("controller")
     return name if isinstance(name, str) else None
 
 
