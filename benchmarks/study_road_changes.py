@@ -1,0 +1,91 @@
+"""Road changes and steadiness across plants (issue 23): hold, spin, hand-back and the
+5-95 % spread of the applied throttle and wheel in each held window.
+
+    python benchmarks/study_road_changes.py DIR [DIR ...] [--markdown]
+
+DIR is a `drift-testbed matrix` output folder (DIR/<scenario>/<plant>/) or a single
+run folder (metrics.json + timeseries.csv). Steadiness is measured here until the
+shared verdict (issue 22) lands: in each of metrics.json's hold_windows_s, the 95th
+minus the 5th percentile of applied_throttle_pct and of applied_steer_rad. The
+targets of issue 23 are printed next to the numbers: hold <= 0.05 rad, throttle
+spread <= 25 %, wheel spread <= 2 rad, no spin, handed back.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+from pathlib import Path
+
+import numpy as np
+
+THROTTLE_SPREAD_PCT = 25.0
+WHEEL_SPREAD_RAD = 2.0
+HOLD_RAD = 0.05
+
+
+def spreads(run: Path) -> dict:
+    """The run's verdict numbers (see module docstring)."""
+    m = json.loads((run / "metrics.json").read_text())
+    with open(run / "timeseries.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    t = np.array([float(r["time_s"]) for r in rows])
+    thr = np.array([float(r["applied_throttle_pct"]) for r in rows])
+    steer = np.array([float(r["applied_steer_rad"]) for r in rows])
+    windows = []
+    for lo, hi in m.get("hold_windows_s") or []:
+        sel = (t >= lo) & (t <= hi)
+        if sel.sum() < 2:
+            continue
+        windows.append({"window_s": [lo, hi],
+                        "throttle_spread_pct": float(np.ptp(np.percentile(thr[sel], [5, 95]))),
+                        "wheel_spread_rad": float(np.ptp(np.percentile(steer[sel], [5, 95])))})
+    hold = m.get("hold_sideslip_rms_error_rad")
+    thr_max = max((w["throttle_spread_pct"] for w in windows), default=float("nan"))
+    wheel_max = max((w["wheel_spread_rad"] for w in windows), default=float("nan"))
+    steady = bool(windows) and thr_max <= THROTTLE_SPREAD_PCT and wheel_max <= WHEEL_SPREAD_RAD
+    ok = (not m.get("spun_out") and m.get("deactivated_at_s") is not None
+          and hold is not None and hold <= HOLD_RAD and steady)
+    return {"scenario": m.get("scenario"), "plant": m.get("plant"), "spun_out": m.get("spun_out"),
+            "termination": m.get("termination"), "hold_rad": hold,
+            "handed_back_s": m.get("deactivated_at_s"), "windows": windows,
+            "throttle_spread_max_pct": thr_max, "wheel_spread_max_rad": wheel_max,
+            "steady": steady, "meets_targets": ok}
+
+
+def run_folders(paths) -> list[Path]:
+    out = []
+    for p in paths:
+        p = Path(p)
+        out += sorted(q.parent for q in p.rglob("metrics.json")) if p.is_dir() else []
+    return out
+
+
+def fmt(x, spec=".3f") -> str:
+    return "-" if x is None or (isinstance(x, float) and np.isnan(x)) else format(x, spec)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("dirs", nargs="+")
+    ap.add_argument("--json", type=Path, help="write the rows here")
+    args = ap.parse_args()
+    rows = [spreads(r) for r in run_folders(args.dirs)]
+    print("| scenario | plant | spin | hold beta RMS | handed back | throttle 5-95 % per window "
+          "| wheel 5-95 % per window | targets |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- |")
+    for r in sorted(rows, key=lambda r: (r["scenario"] or "", r["plant"] or "")):
+        thr = " / ".join(f"{w['throttle_spread_pct']:.0f}" for w in r["windows"]) or "-"
+        wh = " / ".join(f"{w['wheel_spread_rad']:.1f}" for w in r["windows"]) or "-"
+        print(f"| {r['scenario']} | {r['plant']} | {'SPIN' if r['spun_out'] else 'no'} | "
+              f"{fmt(r['hold_rad'])} | {fmt(r['handed_back_s'], '.2f')} | {thr} | {wh} | "
+              f"{'met' if r['meets_targets'] else 'NOT met'} |")
+    met = sum(r["meets_targets"] for r in rows)
+    print(f"\n{met} of {len(rows)} runs meet the targets")
+    if args.json:
+        args.json.write_text(json.dumps(rows, indent=1))
+
+
+if __name__ == "__main__":
+    main()
