@@ -30,8 +30,10 @@ import numpy as np
 from controller.model import NU, NX, front_lateral_force, rear_axle_capacity, slip_angles
 from controller.ocp import ND, NP, interval_step_function
 from controller.tyre import saturation_slip_tangent
-from controller.validation import check_fields, require, require_range
+from controller.validation import check_fields, require, require_range, short_repr
 from controller.vehicle import VehicleParams
+
+ESTIMATOR_METHODS = ("lateral", "ekf")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -47,6 +49,11 @@ class FrictionEstimatorSettings:
     | error_sideslip_rad, error_yaw_rate_radps | rad, rad/s | the same for beta and r |
     | min_friction, max_friction | - | the estimate's bounds |
     | saturation_gate | - | an axle's mu is updated while |tan alpha| / tan alpha_sat exceeds this |
+    | method | - | "lateral" (one road mu from the lateral acceleration, below) or "ekf" |
+    | lateral_time_constant_s | s | how fast the lateral estimate follows its measurement |
+    | lateral_gate_g | - | learn while d(a_y)/d(mu) of the model exceeds this x g |
+    | lateral_min_sideslip_rad | rad | ... and the measured |beta| exceeds this (a slide) |
+    | lateral_max_rate_per_s | 1/s | bound of the estimate's rate of change |
     """
 
     friction_adaptation: bool = False
@@ -58,6 +65,11 @@ class FrictionEstimatorSettings:
     min_friction: float = 0.2
     max_friction: float = 2.0
     saturation_gate: float = 0.7
+    method: str = "lateral"
+    lateral_time_constant_s: float = 1.0
+    lateral_gate_g: float = 0.5
+    lateral_min_sideslip_rad: float = 0.1
+    lateral_max_rate_per_s: float = 0.5
 
     def __post_init__(self) -> None:
         check_fields(self)
@@ -74,6 +86,19 @@ class FrictionEstimatorSettings:
         require(self.min_friction < self.max_friction, self, "min_friction",
                 "must be < max_friction")
         require_range(self, "saturation_gate", 0.0, 1.0)
+        require(self.method in ESTIMATOR_METHODS, self, "method",
+                f"must be one of {ESTIMATOR_METHODS}, got {short_repr(self.method)}")
+        require_range(self, "lateral_time_constant_s", 0.0, 100.0, low_open=True, unit="s")
+        require_range(self, "lateral_gate_g", 0.0, 2.0, low_open=True)
+        require_range(self, "lateral_min_sideslip_rad", 0.0, 1.0, unit="rad")
+        require_range(self, "lateral_max_rate_per_s", 0.0, 100.0, low_open=True, unit="1/s")
+
+
+def make_friction_estimator(settings: FrictionEstimatorSettings, vehicle: VehicleParams,
+                            sample_time_s: float):
+    """The estimator `settings.method` names (both have update(), hold(), reset())."""
+    cls = LateralFrictionEstimator if settings.method == "lateral" else FrictionEstimator
+    return cls(settings, vehicle, sample_time_s)
 
 
 class FrictionEstimator:
@@ -147,3 +172,69 @@ def saturation(xi, mu, vp: VehicleParams):
                                     mu[0] * vp.static_front_axle_load_n)
     sat_r = saturation_slip_tangent(vp.rear_cornering_stiffness_npr, rear_max)
     return ca.vertcat(ca.fabs(tan_f) / sat_f, ca.fabs(tan_r) / sat_r)
+
+
+class LateralFrictionEstimator:
+    """One road friction mu (both axles) from the car's lateral acceleration in a slide.
+
+    Why the lateral channel alone: with both axles at their limit the car's lateral force
+    is about mu times the total load, and the total load is m g whatever the load
+    transfer does between the axles, so the lateral acceleration measures the road's mu
+    and little else. The yaw moment (how the force splits between the axles) carries the
+    model's other errors (load transfer, stiffness, the open differential), which the
+    EKF on [mu_f, mu_r] read as friction; here they are left to the disturbance observer.
+
+    Every sample: the one-sample prediction of beta from the previous measurement and the
+    held commands, with no disturbance and mu for both axles, gives the error rate
+    e = (beta - beta_pred) / Ts (= the lateral-acceleration error / V) and its sensitivity
+    s = d e / d mu. While the model's lateral force depends on mu (s V >= lateral_gate_g g:
+    the axles are saturated) and the car slides (|beta| >= lateral_min_sideslip_rad, so
+    that the wheel spin-up before the slide, where the rear grips longer than the model
+    expects, is not read as friction), mu moves by the Newton step e / s low-pass filtered
+    with lateral_time_constant_s, at most lateral_max_rate_per_s. Outside the gate it
+    stays. The beta noise telescopes through the filter (std ~ sigma_beta sqrt 2 / (T s)).
+    """
+
+    def __init__(self, settings: FrictionEstimatorSettings, vehicle: VehicleParams,
+                 sample_time_s: float):
+        self.settings = settings
+        self.vehicle = vehicle
+        self.sample_time_s = ts = sample_time_s
+        step = interval_step_function(vehicle, 1)
+        xi, mu = ca.SX.sym("xi", NX), ca.SX.sym("mu")
+        beta = step(xi, ca.DM.zeros(NU), ca.vertcat(ca.DM.zeros(ND), mu, mu), ts)[1]
+        self._predict = ca.Function("lateral_friction_prediction", [xi, mu],
+                                    [beta, ca.jacobian(beta, mu)])
+        self.reset()
+
+    def reset(self) -> None:
+        self.mu = self.vehicle.friction_coefficient
+        self.learning = False
+        self._prev: np.ndarray | None = None
+
+    @property
+    def theta(self) -> np.ndarray:
+        return np.array([self.mu, self.mu])
+
+    def update(self, measured, disturbance=None) -> np.ndarray:
+        """New measurement [V, beta, r]; returns [mu, mu] (disturbance: unused, the estimate
+        explains the model's own error)."""
+        s, ts = self.settings, self.sample_time_s
+        y = np.asarray(measured, dtype=float)
+        self.learning = False
+        if self._prev is not None:
+            pred, sens = (float(v) for v in self._predict(self._prev, self.mu))
+            rate_error, rate_sens = (y[1] - pred) / ts, sens / ts
+            gate = abs(rate_sens) * max(y[0], 1.0) >= s.lateral_gate_g * self.vehicle.gravity_mps2
+            if gate and abs(y[1]) >= s.lateral_min_sideslip_rad:
+                self.learning = True
+                change = rate_error / rate_sens * ts / s.lateral_time_constant_s
+                limit = s.lateral_max_rate_per_s * ts
+                self.mu = float(np.clip(self.mu + np.clip(change, -limit, limit),
+                                        s.min_friction, s.max_friction))
+        return self.theta
+
+    def hold(self, measured, steer_wheel_rad: float, throttle_pct: float) -> None:
+        """The state the next prediction starts from (as FrictionEstimator.hold)."""
+        self._prev = np.array([*np.asarray(measured, float)[:ND], steer_wheel_rad,
+                               throttle_pct])

@@ -19,7 +19,7 @@ import numpy as np
 
 from controller.equilibrium import in_domain
 from controller.errors import StateError
-from controller.friction import FrictionEstimator, FrictionEstimatorSettings
+from controller.friction import FrictionEstimatorSettings, make_friction_estimator
 from controller.nmpc import RtiNmpc
 from controller.supervisor import Mode, Supervisor, blend
 from drift_testbed.controllers.api import Controller, ControlOutput, DriverInput
@@ -62,7 +62,7 @@ class AssistedDriftController(Controller):
         self.nmpc = RtiNmpc(nmpc_settings, vehicle)
         settings = estimator_settings or FrictionEstimatorSettings()
         # runs in every mode, so that the estimate has seen the approach at activation
-        self.friction = (FrictionEstimator(settings, vehicle, self.sample_time_s)
+        self.friction = (make_friction_estimator(settings, vehicle, self.sample_time_s)
                          if settings.friction_adaptation else None)
         self.cmds = CommandIntegrator(nmpc_settings, 0.0, 0.0)
         # imported here: scipy costs half a second, which validating a scenario (which
