@@ -112,8 +112,9 @@ class FrictionEstimator:
         step = interval_step_function(vehicle, 1)
         xi, p = ca.SX.sym("xi", NX), ca.SX.sym("p", NP)
         y = step(xi, ca.DM.zeros(NU), p, sample_time_s)[:ND]
+        mu = p[ND:ND + 2]
         self._predict = ca.Function("friction_prediction", [xi, p],
-                                    [y, ca.jacobian(y, p[ND:]), saturation(xi, p[ND:], vehicle)])
+                                    [y, ca.jacobian(y, mu), saturation(xi, mu, vehicle)])
         self._q = s.random_walk_per_sqrt_s**2 * sample_time_s * np.eye(2)
         self._r = np.diag([s.error_speed_mps, s.error_sideslip_rad,
                            s.error_yaw_rate_radps]) ** 2
@@ -131,7 +132,7 @@ class FrictionEstimator:
         y = np.asarray(measured, dtype=float)[:ND]
         if self._prev is not None:
             d = np.zeros(ND) if disturbance is None else np.asarray(disturbance, float)
-            p = np.concatenate([d, self.theta])
+            p = np.concatenate([d, self.theta, [0.0]])  # the anchor: cost only
             pred, h, sat = (np.asarray(v) for v in self._predict(self._prev, p))
             pred = pred.ravel()
             h = h * (sat.ravel() > self.settings.saturation_gate)  # gated axles: no update
@@ -202,7 +203,7 @@ class LateralFrictionEstimator:
         self.sample_time_s = ts = sample_time_s
         step = interval_step_function(vehicle, 1)
         xi, mu = ca.SX.sym("xi", NX), ca.SX.sym("mu")
-        beta = step(xi, ca.DM.zeros(NU), ca.vertcat(ca.DM.zeros(ND), mu, mu), ts)[1]
+        beta = step(xi, ca.DM.zeros(NU), ca.vertcat(ca.DM.zeros(ND), mu, mu, 0.0), ts)[1]
         self._predict = ca.Function("lateral_friction_prediction", [xi, mu],
                                     [beta, ca.jacobian(beta, mu)])
         self.reset()

@@ -35,7 +35,7 @@ import numpy as np
 from controller.compiled import CompiledLibrary, CompilerUnavailable, warn_interpreted
 from controller.errors import StateError
 from controller.model import MIN_SPEED_MPS, NU, NX
-from controller.ocp import ND, NP, build_ocp, nominal_parameters
+from controller.ocp import ND, NP, THROTTLE_ANCHOR, build_ocp, nominal_parameters
 from controller.rti_sample import STATE_SCALE, RtiFunctions, interpolation_matrices
 from controller.validation import check_fields, require, require_range, short_repr
 from controller.vehicle import VehicleParams
@@ -65,6 +65,8 @@ class NmpcSettings:
     | weight_front_slip, front_slip_scale_rad | -, rad | weight of the front-slip soft limit |
     | front_slip_limit_fraction | - | front slip free up to this share of Fiala's saturation |
     | weight_sideslip_rate, max_sideslip_rate_radps | -, rad/s | soft limit on abs(d beta/dt) |
+    | weight_throttle_variation | - | numerator of the cost on tau_c minus the filtered applied throttle |
+    | throttle_variation_filter_time_s | s | time constant of that filtered throttle (the anchor) |
     | integrator_substeps | - | ERK4 steps per shooting interval |
     | qp_max_iterations | - | HPIPM iteration cap (cap reached = failed solve) |
     | qp_tolerance | - | HPIPM stationarity/equality/inequality/complementarity tolerance |
@@ -130,6 +132,11 @@ class NmpcSettings:
     # Sun et al. the paper cites; controller.ocp.residual). 0 = the paper's cost.
     weight_sideslip_rate: float = 0.0
     max_sideslip_rate_radps: float = 1.0
+    # Not in the paper: a cost on the plan's throttle away from the applied throttle
+    # low-pass filtered (controller.ocp.residual; the anchor is set by the controller every
+    # sample). 0 = the paper's cost.
+    weight_throttle_variation: float = 0.0
+    throttle_variation_filter_time_s: float = 1.0
     integrator_substeps: int = 1
     qp_max_iterations: int = 50
     # 1e-6 kept: in speed_abs it bounds only the duality measure; 1e-4 saves ~0.01 ms per QP
@@ -251,6 +258,8 @@ def _check_bounds(s: NmpcSettings) -> None:
     require_range(s, "weight_sideslip_rate", 0.0, 1e9)
     require_range(s, "max_sideslip_rate_radps", 1e-3, 100.0, unit="rad/s",
                   why="normalises the sideslip rate's excess")
+    require_range(s, "weight_throttle_variation", 0.0, 1e9)
+    require_range(s, "throttle_variation_filter_time_s", 0.0, 100.0, low_open=True, unit="s")
     require_range(s, "disturbance_filter_time_s", 0.0, 1000.0, low_open=True, unit="s")
     require(len(s.disturbance_channels) <= 100, s, "disturbance_channels", "too long")
     for name, unit in (("max_disturbance_speed_mps2", "m/s^2"),
@@ -320,7 +329,7 @@ class RtiNmpc:
         self._U = buf["U"].reshape(n, NU).T
         self._ref, self._p = buf["ref"], buf["p"]
         self._d = self._p[:ND]  # views: the disturbance and the axle frictions of p
-        self._mu = self._p[ND:]
+        self._mu = self._p[ND:THROTTLE_ANCHOR]
         self._p[:] = nominal_parameters(self.vehicle)
         self._has_last = False  # (x_prev, u_prev) hold the previous sample's state and u0
         self._qp = None
@@ -342,6 +351,11 @@ class RtiNmpc:
         self._d[:] = value
 
     @property
+    def parameters(self) -> np.ndarray:
+        """The model's parameters p (controller.ocp: disturbance, frictions, anchor), a copy."""
+        return self._p.copy()
+
+    @property
     def friction(self) -> np.ndarray:
         """The prediction model's [mu_front, mu_rear] (the vehicle's until set)."""
         return self._mu.copy()
@@ -353,6 +367,12 @@ class RtiNmpc:
         if not (np.all(np.isfinite(mu)) and np.all(mu > 0)):
             raise StateError(f"NMPC friction must be finite and > 0, got {mu.tolist()}")
         self._mu[:] = mu
+
+    def set_throttle_anchor(self, throttle_pct: float) -> None:
+        """The throttle the throttle-variation cost pulls the plans towards (%)."""
+        if not math.isfinite(throttle_pct):
+            raise StateError(f"NMPC throttle anchor must be finite, got {throttle_pct}")
+        self._p[THROTTLE_ANCHOR] = throttle_pct
 
     def reset(self, state, reference) -> None:
         """Start from a measured state: guess = rollout with zero rates."""

@@ -34,30 +34,36 @@ RESIDUAL_TERMS = (
     ("throttle_rate", "weight_throttle_rate", "max_throttle_rate_pctps", False),
     ("front_slip", "weight_front_slip", "front_slip_scale_rad", False),
     ("sideslip_rate", "weight_sideslip_rate", "max_sideslip_rate_radps", False),
+    ("throttle_variation", "weight_throttle_variation", "max_throttle_pct", False),
 )
 TERMINAL = [i for i, term in enumerate(RESIDUAL_TERMS) if term[3]]
 # the entries of h that are linear in (xi, u): their Gauss-Newton Hessian is constant
-LINEAR_TERMS = [0, 1, 2, 3]
+LINEAR_TERMS = [0, 1, 2, 3, 6]
 NREF = 2  # ref = [V_ref, beta_ref]
 # The model's parameters p, set every sample: an additive disturbance d on [V', beta', r']
-# (the offset-free observer) and each axle's friction [mu_f, mu_r] (controller.friction).
+# (the offset-free observer), each axle's friction [mu_f, mu_r] (controller.friction) and
+# the throttle the throttle-variation cost anchors the plans to (the applied throttle,
+# low-pass filtered; RtiNmpc.set_throttle_anchor).
 ND = 3
-NP = ND + 2
+NP = ND + 3
+THROTTLE_ANCHOR = ND + 2
 
 
 def residual(xi, u, ref, p, vp: VehicleParams, front_slip_fraction: float,
              max_sideslip_rate: float):
     """h(xi, u, ref, p) = [V - V_ref, beta - beta_ref, u_delta, u_tau, front slip excess,
-    sideslip-rate excess] (order of RESIDUAL_TERMS); xi, u one node (column).
+    sideslip-rate excess, tau_c - throttle anchor] (order of RESIDUAL_TERMS); xi, u one
+    node (column).
 
     The sideslip-rate term is a soft limit, Sun et al.'s restriction the paper cites:
     |d beta / dt| beyond max_sideslip_rate costs, below it nothing, so that it slows a
     car rotating into (or out of) the drift too fast without damping the hold itself.
     """
-    beta_rate = ode_function_with_friction(vp)(xi, u, p[ND:])[1] + p[1]
+    beta_rate = ode_function_with_friction(vp)(xi, u, p[ND:ND + 2])[1] + p[1]
     return ca.vertcat(xi[0] - ref[0], xi[1] - ref[1], u[0], u[1],
                       front_slip_excess(xi, p[ND], vp, front_slip_fraction),
-                      ca.fmax(0.0, ca.fabs(beta_rate) - max_sideslip_rate))
+                      ca.fmax(0.0, ca.fabs(beta_rate) - max_sideslip_rate),
+                      xi[4] - p[THROTTLE_ANCHOR])
 
 
 def terminal_residual(xi, ref):
@@ -98,7 +104,7 @@ class Ocp:
     state_upper: np.ndarray
     input_lower: np.ndarray  # (NU,)
     input_upper: np.ndarray
-    step: ca.Function  # Phi(xi, u, p, dt) -> xi_next, p = [d (3), mu_f, mu_r]
+    step: ca.Function  # Phi(xi, u, p, dt) -> xi_next, p = [d (3), mu_f, mu_r, anchor]
     sample_time_s: float
     vehicle: VehicleParams
     front_slip_fraction: float
@@ -158,15 +164,15 @@ def interval_step_function(vp: VehicleParams, substeps: int) -> ca.Function:
     f = ode_function_with_friction(vp)
 
     def disturbed(x, uu):
-        return f(x, uu, p[ND:]) + ca.vertcat(p[:ND], ca.DM.zeros(NU))
+        return f(x, uu, p[ND:ND + 2]) + ca.vertcat(p[:ND], ca.DM.zeros(NU))
 
     return ca.Function("Phi_dt", [xi, u, p, dt], [rk4_step(disturbed, xi, u, dt, substeps)],
                        ["xi", "u", "p", "dt"], ["xi_next"])
 
 
 def nominal_parameters(vp: VehicleParams) -> np.ndarray:
-    """p with no disturbance and the vehicle's friction on both axles."""
-    return np.array([0.0, 0.0, 0.0, vp.friction_coefficient, vp.friction_coefficient])
+    """p with no disturbance, the vehicle's friction on both axles and the anchor at 0."""
+    return np.array([0.0, 0.0, 0.0, vp.friction_coefficient, vp.friction_coefficient, 0.0])
 
 
 def build_ocp(settings, vehicle: VehicleParams) -> Ocp:

@@ -46,7 +46,7 @@ class IpoptOcp:
             guess_X, guess_U = self.nmpc.plan_states.T, self.nmpc.plan_inputs.T
         w0 = np.concatenate([np.vstack([guess_X[:, :n], guess_U]).T.ravel(), guess_X[:, n]])
         p = np.concatenate([np.asarray(state, float), np.asarray(reference, float),
-                            self.nmpc.disturbance, self.nmpc.friction])
+                            self.nmpc.parameters])
         t0 = time.perf_counter()
         sol = self._solver(x0=w0, p=p, lbx=self._bounds[0], ubx=self._bounds[1],
                            lbg=np.zeros(self._ng), ubg=np.zeros(self._ng))

@@ -24,7 +24,7 @@ def _estimate(x0, true_mu, samples, noise=None, seed=0):
     rng = np.random.default_rng(seed)
     est = FrictionEstimator(FrictionEstimatorSettings(friction_adaptation=True), VP, TS)
     step = interval_step_function(VP, 1)
-    truth = ca.DM([0.0, 0.0, 0.0, *true_mu])
+    truth = ca.DM([0.0, 0.0, 0.0, *true_mu, 0.0])
     x = np.array(x0, dtype=float)
     history = []
     for _ in range(samples):

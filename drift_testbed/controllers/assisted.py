@@ -65,6 +65,8 @@ class AssistedDriftController(Controller):
         self.friction = (make_friction_estimator(settings, vehicle, self.sample_time_s)
                          if settings.friction_adaptation else None)
         self.cmds = CommandIntegrator(nmpc_settings, 0.0, 0.0)
+        self._anchor_time_s = nmpc_settings.throttle_variation_filter_time_s
+        self._anchor = 0.0
         # imported here: scipy costs half a second, which validating a scenario (which
         # loads this module through the registry) should not pay
         from controller.equilibrium import EquilibriumSolver
@@ -83,6 +85,7 @@ class AssistedDriftController(Controller):
         events: list[Event] = []
         if dec.just_activated:
             cmds.set(d_steer, d_thr)
+            self._anchor = d_thr
             self.nmpc.reset(np.array([v, beta, r, d_steer, d_thr]),
                             (dec.speed_ref_mps, dec.sideslip_ref_rad))
             events.append(Event(t, EventKind.ACTIVATED, Level.INFO,
@@ -121,7 +124,11 @@ class AssistedDriftController(Controller):
         out.speed_ref_mps, out.sideslip_ref_rad = dec.speed_ref_mps, dec.sideslip_ref_rad
         eq = self._equilibria.get(dec.speed_ref_mps, dec.sideslip_ref_rad)
         out.log["yaw_rate_eq_radps"] = eq.yaw_rate_radps if eq else math.nan
+        # the throttle-variation cost's anchor: the applied throttle, low-pass filtered
+        self._anchor += min(1.0, self.sample_time_s / self._anchor_time_s) * (
+            self.cmds.value[1] - self._anchor)
         try:
+            self.nmpc.set_throttle_anchor(self._anchor)
             self.nmpc.set_reference(dec.speed_ref_mps, dec.sideslip_ref_rad)
             u, info = self.nmpc.step(np.array([*measured, *self.cmds.value]))
         except StateError as exc:
