@@ -54,6 +54,7 @@ class FrictionEstimatorSettings:
     | lateral_gate_g | - | learn while d(a_y)/d(mu) of the model exceeds this x g |
     | lateral_min_sideslip_rad | rad | ... and the measured |beta| exceeds this (a slide) |
     | lateral_max_rate_per_s | 1/s | bound of the estimate's rate of change |
+    | lateral_smoothing_s | s | low-pass of the Newton step before that bound (sensor noise) |
     """
 
     friction_adaptation: bool = False
@@ -70,6 +71,7 @@ class FrictionEstimatorSettings:
     lateral_gate_g: float = 0.5
     lateral_min_sideslip_rad: float = 0.1
     lateral_max_rate_per_s: float = 0.5
+    lateral_smoothing_s: float = 0.2
 
     def __post_init__(self) -> None:
         check_fields(self)
@@ -92,6 +94,7 @@ class FrictionEstimatorSettings:
         require_range(self, "lateral_gate_g", 0.0, 2.0, low_open=True)
         require_range(self, "lateral_min_sideslip_rad", 0.0, 1.0, unit="rad")
         require_range(self, "lateral_max_rate_per_s", 0.0, 100.0, low_open=True, unit="1/s")
+        require_range(self, "lateral_smoothing_s", 0.0, 10.0, unit="s")
 
 
 def make_friction_estimator(settings: FrictionEstimatorSettings, vehicle: VehicleParams,
@@ -191,9 +194,12 @@ class LateralFrictionEstimator:
     s = d e / d mu. While the model's lateral force depends on mu (s V >= lateral_gate_g g:
     the axles are saturated) and the car slides (|beta| >= lateral_min_sideslip_rad, so
     that the wheel spin-up before the slide, where the rear grips longer than the model
-    expects, is not read as friction), mu moves by the Newton step e / s low-pass filtered
-    with lateral_time_constant_s, at most lateral_max_rate_per_s. Outside the gate it
-    stays. The beta noise telescopes through the filter (std ~ sigma_beta sqrt 2 / (T s)).
+    expects, is not read as friction), mu moves towards the Newton step e / s with the
+    time constant lateral_time_constant_s, at most lateral_max_rate_per_s. Outside the gate
+    it stays. The step is first low-pass filtered over lateral_smoothing_s: e is a
+    difference of two noisy beta samples (0.01 rad of noise is a Newton step of ~2.7 per
+    sample at 17 m/s), which the smoothing sums into a telescoping series before the rate
+    bound; clipped raw, the noise would swamp the bound and slow the estimate fivefold.
     """
 
     def __init__(self, settings: FrictionEstimatorSettings, vehicle: VehicleParams,
@@ -211,6 +217,7 @@ class LateralFrictionEstimator:
     def reset(self) -> None:
         self.mu = self.vehicle.friction_coefficient
         self.learning = False
+        self._error = self._sens = 0.0  # smoothed error rate and its sensitivity to mu
         self._prev: np.ndarray | None = None
 
     @property
@@ -227,12 +234,22 @@ class LateralFrictionEstimator:
             pred, sens = (float(v) for v in self._predict(self._prev, self.mu))
             rate_error, rate_sens = (y[1] - pred) / ts, sens / ts
             gate = abs(rate_sens) * max(y[0], 1.0) >= s.lateral_gate_g * self.vehicle.gravity_mps2
-            if gate and abs(y[1]) >= s.lateral_min_sideslip_rad:
-                self.learning = True
-                change = rate_error / rate_sens * ts / s.lateral_time_constant_s
+            self.learning = gate and abs(y[1]) >= s.lateral_min_sideslip_rad
+            if self.learning:
+                # the error and its sensitivity are smoothed apart and divided after: their
+                # noise is correlated (both depend on the held, noisy beta), and the mean
+                # of the ratio would carry that correlation as a bias (0.08 at 0.01 rad)
+                smooth = 1.0 if s.lateral_smoothing_s == 0 else min(1.0, ts / s.lateral_smoothing_s)
+                if self._sens == 0.0:
+                    self._error, self._sens = rate_error, rate_sens
+                self._error += smooth * (rate_error - self._error)
+                self._sens += smooth * (rate_sens - self._sens)
+                change = self._error / self._sens * ts / s.lateral_time_constant_s
                 limit = s.lateral_max_rate_per_s * ts
                 self.mu = float(np.clip(self.mu + np.clip(change, -limit, limit),
                                         s.min_friction, s.max_friction))
+            else:
+                self._error = self._sens = 0.0
         return self.theta
 
     def hold(self, measured, steer_wheel_rad: float, throttle_pct: float) -> None:

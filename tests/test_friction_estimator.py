@@ -3,13 +3,20 @@ only learns an axle's mu while that axle's tyre is near saturation."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import casadi as ca
 import numpy as np
 import pytest
 
 from controller.equilibrium import drift_equilibrium
 from controller.errors import ConfigError
-from controller.friction import FrictionEstimator, FrictionEstimatorSettings
+from controller.friction import (
+    FrictionEstimator,
+    FrictionEstimatorSettings,
+    LateralFrictionEstimator,
+    make_friction_estimator,
+)
 from controller.model import NU
 from controller.ocp import interval_step_function
 from controller.vehicle import VehicleParams
@@ -22,7 +29,8 @@ def _estimate(x0, true_mu, samples, noise=None, seed=0):
     """Run the estimator on the controller's own model with axle frictions true_mu, from
     x0 with the commands held; measurement noise std [V, beta, r] if given."""
     rng = np.random.default_rng(seed)
-    est = FrictionEstimator(FrictionEstimatorSettings(friction_adaptation=True), VP, TS)
+    est = FrictionEstimator(FrictionEstimatorSettings(friction_adaptation=True, method="ekf"),
+                            VP, TS)
     step = interval_step_function(VP, 1)
     truth = ca.DM([0.0, 0.0, 0.0, *true_mu, 0.0])
     x = np.array(x0, dtype=float)
@@ -53,5 +61,73 @@ def test_normal_driving_leaves_the_prior_alone():
 @pytest.mark.parametrize("field, value", [("prior_std", 0.0), ("saturation_gate", 1.5),
                                           ("min_friction", 2.5)])
 def test_bad_estimator_settings_name_the_field(field, value):
+    with pytest.raises(ConfigError, match=field):
+        FrictionEstimatorSettings(**{field: value})
+
+
+# ------------------------------------------------------------- the lateral estimator
+def _lateral(samples, state, true_mu, start_mu=None, noise_rad=0.0, seed=0, **settings):
+    """Feed the lateral estimator a car held at `state` on a road of friction true_mu: each
+    sample's measurement is the true model's one-sample prediction from that state (plus
+    beta noise); returns the estimates."""
+    rng = np.random.default_rng(seed)
+    s = FrictionEstimatorSettings(friction_adaptation=True, method="lateral", **settings)
+    est = make_friction_estimator(s, VP, TS)
+    assert isinstance(est, LateralFrictionEstimator)
+    if start_mu is not None:
+        est.mu = start_mu
+    step = interval_step_function(VP, 1)
+    x = np.array(state, dtype=float)
+    y = np.asarray(step(ca.DM(x), ca.DM.zeros(NU), ca.DM([0, 0, 0, true_mu, true_mu, 0]),
+                        TS)).ravel()[:3]
+    out = []
+    noise = 0.0  # on beta: the previous measurement, held, carries the previous draw
+    for _ in range(samples):
+        est.hold(x[:3] + [0.0, noise, 0.0], x[3], x[4])
+        noise = rng.normal(0.0, noise_rad) if noise_rad else 0.0
+        out.append(est.update(y + [0.0, noise, 0.0])[0])
+    return np.array(out)
+
+
+@pytest.mark.parametrize("true_mu, start_mu", [(0.7, 1.0), (0.6, 1.0), (1.2, 1.0), (1.0, 0.7)])
+def test_the_lateral_estimate_finds_the_road_friction_in_a_drift(true_mu, start_mu):
+    # a drift of the true road (its equilibrium at 17 m/s, -0.30 rad: both axles at their
+    # limit); the estimate starts at the other friction, as after a step of the road
+    vp = dataclasses.replace(VP, friction_coefficient=true_mu)
+    eq = drift_equilibrium(17.0, -0.30, vp)
+    mu = _lateral(400, eq.state, true_mu, start_mu)
+    # about an exponential approach with the 1 s time constant (the Newton step is exact
+    # here); measured on (0.7, 1.0): error 0.021 after 2 s, 0.005 after 3 s, 0.001 after 4
+    assert abs(mu[299] - true_mu) < 0.02
+    assert abs(mu[-1] - true_mu) < 0.005
+    assert np.all(np.diff(np.abs(mu - true_mu)) <= 1e-9)  # monotone: no overshoot
+
+
+def test_the_lateral_estimate_under_sensor_noise():
+    # beta noise 0.01 rad (the Monte-Carlo's upper end): the error rate is a difference of
+    # noisy samples, which the smoothing sums to a telescoping series; error and
+    # sensitivity are smoothed apart, else their correlated noise biases the estimate
+    # (0.62 instead of 0.70). Measured max |error| over the last 2 s, seeds 0-2: 0.011-0.013
+    vp = dataclasses.replace(VP, friction_coefficient=0.7)
+    eq = drift_equilibrium(17.0, -0.30, vp)
+    for seed in range(3):
+        mu = _lateral(500, eq.state, 0.7, 1.0, noise_rad=0.01, seed=seed)
+        assert np.abs(mu[300:] - 0.7).max() < 0.03
+
+
+@pytest.mark.parametrize("state", [[15.0, 0.0, 0.0, 0.0, 10.0],  # straight, part throttle
+                                   [17.0, -0.03, 0.45, 1.5, 100.0]])  # the spin-up: no slide
+def test_no_slide_no_learning(state):
+    # straight driving says nothing about mu; the second of full throttle before the rear
+    # lets go (beta small, the model's rear saturated by the drive force) is where the EKF
+    # read wheel spin as friction: the sideslip gate keeps it out
+    mu = _lateral(200, state, 0.6)
+    np.testing.assert_array_equal(mu, VP.friction_coefficient)
+
+
+@pytest.mark.parametrize("field, value", [("method", "mhe"), ("lateral_time_constant_s", 0.0),
+                                          ("lateral_gate_g", 3.0),
+                                          ("lateral_max_rate_per_s", -1.0)])
+def test_bad_lateral_settings_name_the_field(field, value):
     with pytest.raises(ConfigError, match=field):
         FrictionEstimatorSettings(**{field: value})
