@@ -57,7 +57,11 @@ class FrictionEstimatorSettings:
     | lateral_smoothing_s | s | low-pass of the Newton step before that bound (sensor noise) |
     """
 
-    friction_adaptation: bool = False
+    # On (not in the paper; `paper`: off), with the lateral method: on a wet road (mu x
+    # 0.6) it holds CommonRoad 0.022 rad instead of 0.106, double-track 0.015 instead of
+    # 0.069, single-track 0.017 instead of 0.051; a drop to x 0.7 mid-drift no longer spins
+    # CommonRoad (0.040 rad). Cost: MuJoCo paper-drift 0.027 instead of 0.016 (README).
+    friction_adaptation: bool = True
     random_walk_per_sqrt_s: float = 0.1
     prior_std: float = 0.2
     error_speed_mps: float = 0.02
@@ -66,6 +70,8 @@ class FrictionEstimatorSettings:
     min_friction: float = 0.2
     max_friction: float = 2.0
     saturation_gate: float = 0.7
+    # "lateral", not the EKF: the EKF's yaw channel reads the model's other errors and the
+    # wheel spin-up as friction (MuJoCo paper-drift 0.148, CommonRoad 0.270 rad with it)
     method: str = "lateral"
     lateral_time_constant_s: float = 1.0
     lateral_gate_g: float = 0.5

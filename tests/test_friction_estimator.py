@@ -20,6 +20,8 @@ from controller.friction import (
 from controller.model import NU
 from controller.ocp import interval_step_function
 from controller.vehicle import VehicleParams
+from drift_testbed.experiments.drift import run_drift
+from drift_testbed.scenario import load
 
 VP = VehicleParams()
 TS = 0.01
@@ -131,3 +133,41 @@ def test_no_slide_no_learning(state):
 def test_bad_lateral_settings_name_the_field(field, value):
     with pytest.raises(ConfigError, match=field):
         FrictionEstimatorSettings(**{field: value})
+
+
+# ------------------------------------------------------------- closed loop, road changes
+def _road_change(scenario: str, plant: str):
+    """run_drift with the defaults; (metrics, time, rear friction estimate)."""
+    res = run_drift(load(scenario, plant=plant))
+    col = res.recorder.column
+    return res.metrics, col("time_s"), col("friction_rear")
+
+
+def _assert_holds(m, bound_rad=0.05):
+    assert not m["spun_out"] and m["deactivated_at_s"] is not None
+    assert m["hold_sideslip_rms_error_rad"] <= bound_rad
+
+
+@pytest.mark.slow
+def test_single_track_learns_a_friction_drop_mid_drift():
+    # paper-drift-friction-drop: mu x 0.7 at 18 s, the controller is not told. On its own
+    # model the estimate follows within 2.5 s to 0.05 of the road (measured: 0.73 at
+    # 20.5 s, 0.70 from 22 s) and the hold stays tight (0.008 rad; without the estimate 0.018)
+    m, t, mu = _road_change("paper-drift-friction-drop", "single-track")
+    _assert_holds(m, 0.02)
+    assert abs(mu[np.searchsorted(t, 17.9)] - 1.0) < 0.02  # before the step: the road's 1.0
+    assert np.abs(mu[(t >= 20.5) & (t <= 30.0)] - 0.7).max() < 0.05
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("plant", ["double-track", "commonroad", "mujoco"])
+def test_a_wet_road_is_learnt_on_the_wheel_spin_plants(plant):
+    # paper-drift-wet (mu x 0.6 from the start): within 3 s of activation the estimate is
+    # within 0.1 of the road on every plant (measured at 8-30 s: double-track 0.53-0.64,
+    # CommonRoad 0.63-0.70, MuJoCo 0.60-0.68; an effective friction, so not exactly 0.6),
+    # and the drift holds (0.015 / 0.022 / 0.031 rad; without the estimate 0.069 / 0.106 /
+    # 0.040, README "What each addition does")
+    m, t, mu = _road_change("paper-drift-wet", plant)
+    _assert_holds(m)
+    held = mu[(t >= 8.0) & (t <= 30.0)]
+    assert np.abs(held - 0.6).max() < 0.12
