@@ -235,12 +235,13 @@ class LateralFrictionEstimator:
         explains the model's own error)."""
         s, ts = self.settings, self.sample_time_s
         y = np.asarray(measured, dtype=float)
-        self.learning = False
-        if self._prev is not None:
+        # the sideslip gate first: outside a slide the model is not evaluated at all
+        self.learning = self._prev is not None and abs(y[1]) >= s.lateral_min_sideslip_rad
+        if self.learning:
             pred, sens = (float(v) for v in self._predict(self._prev, self.mu))
             rate_error, rate_sens = (y[1] - pred) / ts, sens / ts
-            gate = abs(rate_sens) * max(y[0], 1.0) >= s.lateral_gate_g * self.vehicle.gravity_mps2
-            self.learning = gate and abs(y[1]) >= s.lateral_min_sideslip_rad
+            self.learning = (abs(rate_sens) * max(y[0], 1.0)
+                             >= s.lateral_gate_g * self.vehicle.gravity_mps2)
             if self.learning:
                 # the error and its sensitivity are smoothed apart and divided after: their
                 # noise is correlated (both depend on the held, noisy beta), and the mean
@@ -254,8 +255,8 @@ class LateralFrictionEstimator:
                 limit = s.lateral_max_rate_per_s * ts
                 self.mu = float(np.clip(self.mu + np.clip(change, -limit, limit),
                                         s.min_friction, s.max_friction))
-            else:
-                self._error = self._sens = 0.0
+        if not self.learning:
+            self._error = self._sens = 0.0
         return self.theta
 
     def hold(self, measured, steer_wheel_rad: float, throttle_pct: float) -> None:

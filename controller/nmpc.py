@@ -65,7 +65,7 @@ class NmpcSettings:
     | weight_front_slip, front_slip_scale_rad | -, rad | weight of the front-slip soft limit |
     | front_slip_limit_fraction | - | front slip free up to this share of Fiala's saturation |
     | weight_sideslip_rate, max_sideslip_rate_radps | -, rad/s | soft limit on abs(d beta/dt) |
-    | weight_throttle_variation | - | numerator of the cost on tau_c minus the filtered applied throttle |
+    | weight_throttle_variation | - | numerator of the cost on tau_c - filtered applied throttle |
     | throttle_variation_filter_time_s | s | time constant of that filtered throttle (the anchor) |
     | integrator_substeps | - | ERK4 steps per shooting interval |
     | qp_max_iterations | - | HPIPM iteration cap (cap reached = failed solve) |
@@ -132,9 +132,14 @@ class NmpcSettings:
     # Sun et al. the paper cites; controller.ocp.residual). 0 = the paper's cost.
     weight_sideslip_rate: float = 0.0
     max_sideslip_rate_radps: float = 1.0
-    # Not in the paper: a cost on the plan's throttle away from the applied throttle
-    # low-pass filtered (controller.ocp.residual; the anchor is set by the controller every
-    # sample). 0 = the paper's cost.
+    # Not in the paper, available, off: a cost on the plan's throttle away from the applied
+    # throttle low-pass filtered (controller.ocp.residual; the controller sets the anchor
+    # every sample), so that the plans pay for a throttle cycle. On CommonRoad (whose rear
+    # slip follows the throttle ~0.4 s late) 300 ends the 0.6 Hz cycle (throttle spread 2-3
+    # % in the later windows instead of 56-60 %) but the car then settles off the request
+    # (beta -0.36 against -0.30, V 18.5 against 16.9 m/s: its front saturates below the
+    # model's slip, so steering loses authority) and the hold is 0.080 rad instead of 0.042;
+    # with weight_sideslip 3000 as well 0.047, handed back 2.7 s later. 0 = the paper's cost.
     weight_throttle_variation: float = 0.0
     throttle_variation_filter_time_s: float = 1.0
     integrator_substeps: int = 1
