@@ -47,7 +47,9 @@ def spreads(run: Path) -> dict:
     steady = bool(windows) and thr_max <= THROTTLE_SPREAD_PCT and wheel_max <= WHEEL_SPREAD_RAD
     ok = (not m.get("spun_out") and m.get("deactivated_at_s") is not None
           and hold is not None and hold <= HOLD_RAD and steady)
+    quiet = m.get("activated_at_s") is None  # a scenario where the controller must stay off
     return {"scenario": m.get("scenario"), "plant": m.get("plant"), "spun_out": m.get("spun_out"),
+            "quiet": quiet,
             "termination": m.get("termination"), "hold_rad": hold,
             "handed_back_s": m.get("deactivated_at_s"), "windows": windows,
             "throttle_spread_max_pct": thr_max, "wheel_spread_max_rad": wheel_max,
@@ -80,9 +82,11 @@ def main() -> None:
         wh = " / ".join(f"{w['wheel_spread_rad']:.1f}" for w in r["windows"]) or "-"
         print(f"| {r['scenario']} | {r['plant']} | {'SPIN' if r['spun_out'] else 'no'} | "
               f"{fmt(r['hold_rad'])} | {fmt(r['handed_back_s'], '.2f')} | {thr} | {wh} | "
-              f"{'met' if r['meets_targets'] else 'NOT met'} |")
-    met = sum(r["meets_targets"] for r in rows)
-    print(f"\n{met} of {len(rows)} runs meet the targets")
+              f"{'quiet' if r['quiet'] else 'met' if r['meets_targets'] else 'NOT met'} |")
+    drifts = [r for r in rows if not r["quiet"]]
+    met = sum(r["meets_targets"] for r in drifts)
+    print(f"\n{met} of {len(drifts)} drift runs meet the targets "
+          f"({len(rows) - len(drifts)} quiet runs never activated)")
     if args.json:
         args.json.write_text(json.dumps(rows, indent=1))
 

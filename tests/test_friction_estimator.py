@@ -171,3 +171,16 @@ def test_a_wet_road_is_learnt_on_the_wheel_spin_plants(plant):
     _assert_holds(m)
     held = mu[(t >= 8.0) & (t <= 30.0)]
     assert np.abs(held - 0.6).max() < 0.12
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason=(
+    "paper-drift-friction-rise (mu x 1.2 at 18 s) on MuJoCo: the estimate follows (1.03 -> "
+    "1.21 in 2 s, then on to 1.35 as the drift is lost) but on the grippier road the car "
+    "has no power drift at the request (beta_ref -0.35 rad at 17 m/s, open differential): "
+    "the throttle sits at 100 % from 21 s, V falls to 11.9 m/s and beta to -0.08 rad (hold "
+    "0.099 rad; without the estimate 0.084, the same loss); branch issue-23, "
+    "docs/results/road-changes.md"))
+def test_mujoco_holds_a_friction_rise():
+    m, _, _ = _road_change("paper-drift-friction-rise", "mujoco")
+    _assert_holds(m)
