@@ -53,7 +53,8 @@ class FrictionEstimatorSettings:
     | lateral_time_constant_s | s | how fast the lateral estimate follows its measurement |
     | lateral_gate_g | - | learn while d(a_y)/d(mu) of the model exceeds this x g |
     | lateral_min_sideslip_rad | rad | ... and the measured |beta| exceeds this (a slide) |
-    | lateral_max_rate_per_s | 1/s | bound of the estimate's rate of change |
+    | lateral_max_rate_per_s | 1/s | bound of the estimate's rate of change (rising) |
+    | lateral_fall_time_constant_s, lateral_max_fall_rate_per_s | s, 1/s | the same, falling |
     | lateral_smoothing_s | s | low-pass of the Newton step before that bound (sensor noise) |
     """
 
@@ -77,6 +78,11 @@ class FrictionEstimatorSettings:
     lateral_gate_g: float = 0.5
     lateral_min_sideslip_rad: float = 0.1
     lateral_max_rate_per_s: float = 0.5
+    # Falling faster than rising: a friction the model over-estimates spins the car (the
+    # plans trust grip that is not there, e.g. mu x 0.5: the rear lets go within 1 s of the
+    # throttle step), one it under-estimates only makes the plans lift more. 0.3 s, 2 /s.
+    lateral_fall_time_constant_s: float = 0.3
+    lateral_max_fall_rate_per_s: float = 2.0
     lateral_smoothing_s: float = 0.2
 
     def __post_init__(self) -> None:
@@ -100,6 +106,9 @@ class FrictionEstimatorSettings:
         require_range(self, "lateral_gate_g", 0.0, 2.0, low_open=True)
         require_range(self, "lateral_min_sideslip_rad", 0.0, 1.0, unit="rad")
         require_range(self, "lateral_max_rate_per_s", 0.0, 100.0, low_open=True, unit="1/s")
+        require_range(self, "lateral_fall_time_constant_s", 0.0, 100.0, low_open=True, unit="s")
+        require_range(self, "lateral_max_fall_rate_per_s", 0.0, 100.0, low_open=True,
+                      unit="1/s")
         require_range(self, "lateral_smoothing_s", 0.0, 10.0, unit="s")
 
 
@@ -201,7 +210,8 @@ class LateralFrictionEstimator:
     the axles are saturated) and the car slides (|beta| >= lateral_min_sideslip_rad, so
     that the wheel spin-up before the slide, where the rear grips longer than the model
     expects, is not read as friction), mu moves towards the Newton step e / s with the
-    time constant lateral_time_constant_s, at most lateral_max_rate_per_s. Outside the gate
+    time constant lateral_time_constant_s, at most lateral_max_rate_per_s (falling: the
+    lateral_fall_* pair, quicker, as an over-estimate spins the car). Outside the gate
     it stays. The step is first low-pass filtered over lateral_smoothing_s: e is a
     difference of two noisy beta samples (0.01 rad of noise is a Newton step of ~2.7 per
     sample at 17 m/s), which the smoothing sums into a telescoping series before the rate
@@ -251,10 +261,18 @@ class LateralFrictionEstimator:
                     self._error, self._sens = rate_error, rate_sens
                 self._error += smooth * (rate_error - self._error)
                 self._sens += smooth * (rate_sens - self._sens)
-                change = self._error / self._sens * ts / s.lateral_time_constant_s
-                limit = s.lateral_max_rate_per_s * ts
-                self.mu = float(np.clip(self.mu + np.clip(change, -limit, limit),
-                                        s.min_friction, s.max_friction))
+                step = self._error / self._sens
+                if step >= 0:
+                    change = min(step * ts / s.lateral_time_constant_s,
+                                 s.lateral_max_rate_per_s * ts)
+                else:
+                    change = max(step * ts / s.lateral_fall_time_constant_s,
+                                 -s.lateral_max_fall_rate_per_s * ts)
+                mu = float(np.clip(self.mu + change, s.min_friction, s.max_friction))
+                # what the step already took out of the error: without it the smoothing's
+                # lag overshoots a fall by 14 % of the step (1.0 -> 0.6: 0.545)
+                self._error -= self._sens * (mu - self.mu)
+                self.mu = mu
         if not self.learning:
             self._error = self._sens = 0.0
         return self.theta

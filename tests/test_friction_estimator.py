@@ -98,23 +98,33 @@ def test_the_lateral_estimate_finds_the_road_friction_in_a_drift(true_mu, start_
     vp = dataclasses.replace(VP, friction_coefficient=true_mu)
     eq = drift_equilibrium(17.0, -0.30, vp)
     mu = _lateral(400, eq.state, true_mu, start_mu)
-    # about an exponential approach with the 1 s time constant (the Newton step is exact
-    # here); measured on (0.7, 1.0): error 0.021 after 2 s, 0.005 after 3 s, 0.001 after 4
+    if true_mu < start_mu:
+        # falling (time constant 0.3 s, 2 /s): measured 1.0 -> 0.7 / 0.6: 0.751 / 0.667 at
+        # 0.5 s, 0.709 / 0.611 at 1 s, no overshoot
+        assert abs(mu[99] - true_mu) < 0.015
+        assert mu.min() > true_mu - 0.005
+    else:
+        # rising (1 s, 0.5 /s): measured 0.7 -> 1.0 / 1.0 -> 1.2: error 0.043 / 0.028 after
+        # 2 s, 0.016 / 0.010 after 3 s, monotone
+        assert abs(mu[199] - true_mu) < 0.05
+        assert np.all(np.diff(mu) >= -1e-9)
     assert abs(mu[299] - true_mu) < 0.02
-    assert abs(mu[-1] - true_mu) < 0.005
-    assert np.all(np.diff(np.abs(mu - true_mu)) <= 1e-9)  # monotone: no overshoot
+    assert abs(mu[-1] - true_mu) < 0.01
 
 
 def test_the_lateral_estimate_under_sensor_noise():
     # beta noise 0.01 rad (the Monte-Carlo's upper end): the error rate is a difference of
     # noisy samples, which the smoothing sums to a telescoping series; error and
     # sensitivity are smoothed apart, else their correlated noise biases the estimate
-    # (0.62 instead of 0.70). Measured max |error| over the last 2 s, seeds 0-2: 0.011-0.013
+    # (0.62 instead of 0.70). What noise is left, the quicker fall turns into a low bias,
+    # the safe side (measured over the last 2 s, seeds 0-2: mean -0.035..-0.045, worst
+    # -0.059; without noise 0)
     vp = dataclasses.replace(VP, friction_coefficient=0.7)
     eq = drift_equilibrium(17.0, -0.30, vp)
     for seed in range(3):
         mu = _lateral(500, eq.state, 0.7, 1.0, noise_rad=0.01, seed=seed)
-        assert np.abs(mu[300:] - 0.7).max() < 0.03
+        assert -0.06 < np.mean(mu[300:] - 0.7) < 0.0
+        assert np.abs(mu[300:] - 0.7).max() < 0.08
 
 
 @pytest.mark.parametrize("state", [[15.0, 0.0, 0.0, 0.0, 10.0],  # straight, part throttle
