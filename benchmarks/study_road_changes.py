@@ -20,6 +20,9 @@ from pathlib import Path
 
 import numpy as np
 
+# the road each shipped scenario ends on, and when it changes (None: from the start)
+ROADS = {"paper-drift-wet": (0.6, None), "paper-drift-friction-drop": (0.7, 18.0),
+         "paper-drift-friction-rise": (1.2, 18.0)}
 THROTTLE_SPREAD_PCT = 25.0
 WHEEL_SPREAD_RAD = 2.0
 HOLD_RAD = 0.05
@@ -42,6 +45,21 @@ def spreads(run: Path) -> dict:
                         "throttle_spread_pct": float(np.ptp(np.percentile(thr[sel], [5, 95]))),
                         "wheel_spread_rad": float(np.ptp(np.percentile(steer[sel], [5, 95])))})
     hold = m.get("hold_sideslip_rms_error_rad")
+    friction = {}
+    if "friction_rear" in rows[0] and m.get("activated_at_s") is not None and windows:
+        mu = np.array([float(r["friction_rear"]) for r in rows])
+        road, step = ROADS.get(m.get("scenario"), (1.0, None))
+        start = m["activated_at_s"] if step is None else step
+        end = min(windows[-1]["window_s"][1], t[-1])
+        last = (t >= windows[-1]["window_s"][0]) & (t <= end)
+        final = float(np.median(mu[last]))
+        # converged: the first time after the start within 0.05 of the final value (the
+        # effective friction moves a little with the request, so not "stays within")
+        span = (t >= start) & (t <= end)
+        near = np.nonzero(np.abs(mu[span] - final) <= 0.05)[0]
+        conv = float(t[span][near[0]] - start) if len(near) else float("nan")
+        friction = {"road": road, "estimate_final": final, "estimate_error": final - road,
+                    "converged_after_s": conv, "from_s": start}
     thr_max = max((w["throttle_spread_pct"] for w in windows), default=float("nan"))
     wheel_max = max((w["wheel_spread_rad"] for w in windows), default=float("nan"))
     steady = bool(windows) and thr_max <= THROTTLE_SPREAD_PCT and wheel_max <= WHEEL_SPREAD_RAD
@@ -53,7 +71,7 @@ def spreads(run: Path) -> dict:
             "termination": m.get("termination"), "hold_rad": hold,
             "handed_back_s": m.get("deactivated_at_s"), "windows": windows,
             "throttle_spread_max_pct": thr_max, "wheel_spread_max_rad": wheel_max,
-            "steady": steady, "meets_targets": ok}
+            "steady": steady, "meets_targets": ok, "friction": friction}
 
 
 def run_folders(paths) -> list[Path]:
@@ -87,6 +105,15 @@ def main() -> None:
     met = sum(r["meets_targets"] for r in drifts)
     print(f"\n{met} of {len(drifts)} drift runs meet the targets "
           f"({len(rows) - len(drifts)} quiet runs never activated)")
+    est = [r for r in drifts if r["friction"]]
+    if est:
+        print("\n| scenario | plant | road mu | from | estimate (last held window) | "
+              "converged to within 0.05 after |")
+        print("| --- | --- | --- | --- | --- | --- |")
+        for r in sorted(est, key=lambda r: (r["scenario"] or "", r["plant"] or "")):
+            f = r["friction"]
+            print(f"| {r['scenario']} | {r['plant']} | {f['road']:.2f} | {f['from_s']:.1f} s | "
+                  f"{f['estimate_final']:.2f} | {f['converged_after_s']:.1f} s |")
     if args.json:
         args.json.write_text(json.dumps(rows, indent=1))
 
