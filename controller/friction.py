@@ -56,6 +56,9 @@ class FrictionEstimatorSettings:
     | lateral_max_rate_per_s | 1/s | bound of the estimate's rate of change (rising) |
     | lateral_fall_time_constant_s, lateral_max_fall_rate_per_s | s, 1/s | the same, falling |
     | lateral_smoothing_s | s | low-pass of the Newton step before that bound (sensor noise) |
+    | lateral_max_sideslip_rate_radps | rad/s | learn only while abs(d beta/dt) is below this |
+    | lateral_floor_margin | - | mu >= abs(a) / (margin g) at every sample (a: the car's) |
+    | lateral_floor_smoothing_s | s | low-pass of the measured acceleration for that floor |
     """
 
     # On (not in the paper; `paper`: off), with the lateral method: on a wet road (mu x
@@ -84,6 +87,17 @@ class FrictionEstimatorSettings:
     lateral_fall_time_constant_s: float = 0.3
     lateral_max_fall_rate_per_s: float = 2.0
     lateral_smoothing_s: float = 0.2
+    # Quasi-steady only: while a slide builds or is caught (beta moving at 0.5-0.8 rad/s)
+    # the model's forces are wrong for reasons other than mu (the rear's force falling as
+    # it lets go, wheel spin); on a Monte-Carlo MuJoCo draw that initiation read as mu
+    # falling 1.0 -> 0.21 in 0.4 s, where the estimate then stuck. 0.3 rad/s: a held
+    # drift's beta moves by less than 0.1 rad/s.
+    lateral_max_sideslip_rate_radps: float = 0.3
+    # A physical floor: the tyres cannot accelerate the car by more than mu g (about; a
+    # combined-slip tyre peaks up to ~1.1 mu F_z, CommonRoad's), so mu >= |a| / (1.1 g)
+    # at any time, a bound that lifts an estimate a transient pushed too low.
+    lateral_floor_margin: float = 1.1
+    lateral_floor_smoothing_s: float = 0.5
 
     def __post_init__(self) -> None:
         check_fields(self)
@@ -110,6 +124,10 @@ class FrictionEstimatorSettings:
         require_range(self, "lateral_max_fall_rate_per_s", 0.0, 100.0, low_open=True,
                       unit="1/s")
         require_range(self, "lateral_smoothing_s", 0.0, 10.0, unit="s")
+        require_range(self, "lateral_max_sideslip_rate_radps", 0.0, 100.0, low_open=True,
+                      unit="rad/s")
+        require_range(self, "lateral_floor_margin", 1.0, 10.0)
+        require_range(self, "lateral_floor_smoothing_s", 0.0, 10.0, low_open=True, unit="s")
 
 
 def make_friction_estimator(settings: FrictionEstimatorSettings, vehicle: VehicleParams,
@@ -234,6 +252,9 @@ class LateralFrictionEstimator:
         self.mu = self.vehicle.friction_coefficient
         self.learning = False
         self._error = self._sens = 0.0  # smoothed error rate and its sensitivity to mu
+        self._beta_rate = 0.0  # smoothed d beta / dt (the steadiness gate)
+        self._accel = np.zeros(2)  # smoothed [dV/dt, V (d beta/dt + r)] (the floor)
+        self.floor = 0.0
         self._prev: np.ndarray | None = None
 
     @property
@@ -245,8 +266,12 @@ class LateralFrictionEstimator:
         explains the model's own error)."""
         s, ts = self.settings, self.sample_time_s
         y = np.asarray(measured, dtype=float)
-        # the sideslip gate first: outside a slide the model is not evaluated at all
-        self.learning = self._prev is not None and abs(y[1]) >= s.lateral_min_sideslip_rad
+        self.learning = False
+        if self._prev is not None:
+            self._track_acceleration(y)
+            # the sideslip and steadiness gates first: else the model is not evaluated
+            self.learning = (abs(y[1]) >= s.lateral_min_sideslip_rad and abs(self._beta_rate)
+                             <= s.lateral_max_sideslip_rate_radps)
         if self.learning:
             pred, sens = (float(v) for v in self._predict(self._prev, self.mu))
             rate_error, rate_sens = (y[1] - pred) / ts, sens / ts
@@ -275,7 +300,21 @@ class LateralFrictionEstimator:
                 self.mu = mu
         if not self.learning:
             self._error = self._sens = 0.0
+        self.mu = float(min(max(self.mu, self.floor), s.max_friction))
         return self.theta
+
+    def _track_acceleration(self, y: np.ndarray) -> None:
+        """Smoothed d beta / dt and the car's acceleration from this and the previous
+        measurement, and the floor it sets on mu."""
+        s, ts, prev = self.settings, self.sample_time_s, self._prev
+        beta_rate = (y[1] - prev[1]) / ts
+        gate = 1.0 if s.lateral_smoothing_s == 0 else min(1.0, ts / s.lateral_smoothing_s)
+        self._beta_rate += gate * (beta_rate - self._beta_rate)
+        accel = np.array([(y[0] - prev[0]) / ts, 0.5 * (y[0] + prev[0]) * (
+            beta_rate + 0.5 * (y[2] + prev[2]))])
+        self._accel += min(1.0, ts / s.lateral_floor_smoothing_s) * (accel - self._accel)
+        self.floor = float(np.hypot(*self._accel)) / (s.lateral_floor_margin
+                                                       * self.vehicle.gravity_mps2)
 
     def hold(self, measured, steer_wheel_rad: float, throttle_pct: float) -> None:
         """The state the next prediction starts from (as FrictionEstimator.hold)."""
