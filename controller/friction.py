@@ -211,6 +211,13 @@ def saturation(xi, mu, vp: VehicleParams):
     return ca.vertcat(ca.fabs(tan_f) / sat_f, ca.fabs(tan_r) / sat_r)
 
 
+# The steadiness gate's d beta / dt is smoothed over 0.1 s: short enough that a slide
+# building at 0.6 rad/s from beta ~ 0 has closed the gate by the time |beta| reaches the
+# 0.1 rad sideslip gate (0.2 s would let the first 0.1 s through), long enough that 0.01
+# rad of beta noise (0.14 rad/s after it) does not close it in a held drift.
+STEADINESS_FILTER_S = 0.1
+
+
 class LateralFrictionEstimator:
     """One road friction mu (both axles) from the car's lateral acceleration in a slide.
 
@@ -266,39 +273,41 @@ class LateralFrictionEstimator:
         explains the model's own error)."""
         s, ts = self.settings, self.sample_time_s
         y = np.asarray(measured, dtype=float)
-        self.learning = False
+        self.learning = sliding = False
         if self._prev is not None:
             self._track_acceleration(y)
-            # the sideslip and steadiness gates first: else the model is not evaluated
-            self.learning = (abs(y[1]) >= s.lateral_min_sideslip_rad and abs(self._beta_rate)
-                             <= s.lateral_max_sideslip_rate_radps)
-        if self.learning:
+            # outside a slide the model is not evaluated at all
+            sliding = abs(y[1]) >= s.lateral_min_sideslip_rad
+        if sliding:
             pred, sens = (float(v) for v in self._predict(self._prev, self.mu))
             rate_error, rate_sens = (y[1] - pred) / ts, sens / ts
-            self.learning = (abs(rate_sens) * max(y[0], 1.0)
+            # the error and its sensitivity are smoothed apart and divided after: their
+            # noise is correlated (both depend on the held, noisy beta), and the mean of
+            # the ratio would carry that correlation as a bias (0.08 at 0.01 rad). They are
+            # smoothed through the whole slide, so that the steadiness gate's closing and
+            # opening does not restart the filter from one noisy sample.
+            smooth = 1.0 if s.lateral_smoothing_s == 0 else min(1.0, ts / s.lateral_smoothing_s)
+            if self._sens == 0.0:
+                self._error, self._sens = rate_error, rate_sens
+            self._error += smooth * (rate_error - self._error)
+            self._sens += smooth * (rate_sens - self._sens)
+            self.learning = (abs(self._beta_rate) <= s.lateral_max_sideslip_rate_radps
+                             and abs(self._sens) * max(y[0], 1.0)
                              >= s.lateral_gate_g * self.vehicle.gravity_mps2)
-            if self.learning:
-                # the error and its sensitivity are smoothed apart and divided after: their
-                # noise is correlated (both depend on the held, noisy beta), and the mean
-                # of the ratio would carry that correlation as a bias (0.08 at 0.01 rad)
-                smooth = 1.0 if s.lateral_smoothing_s == 0 else min(1.0, ts / s.lateral_smoothing_s)
-                if self._sens == 0.0:
-                    self._error, self._sens = rate_error, rate_sens
-                self._error += smooth * (rate_error - self._error)
-                self._sens += smooth * (rate_sens - self._sens)
-                step = self._error / self._sens
-                if step >= 0:
-                    change = min(step * ts / s.lateral_time_constant_s,
-                                 s.lateral_max_rate_per_s * ts)
-                else:
-                    change = max(step * ts / s.lateral_fall_time_constant_s,
-                                 -s.lateral_max_fall_rate_per_s * ts)
-                mu = float(np.clip(self.mu + change, s.min_friction, s.max_friction))
-                # what the step already took out of the error: without it the smoothing's
-                # lag overshoots a fall by 14 % of the step (1.0 -> 0.6: 0.545)
-                self._error -= self._sens * (mu - self.mu)
-                self.mu = mu
-        if not self.learning:
+        if self.learning:
+            step = self._error / self._sens
+            if step >= 0:
+                change = min(step * ts / s.lateral_time_constant_s,
+                             s.lateral_max_rate_per_s * ts)
+            else:
+                change = max(step * ts / s.lateral_fall_time_constant_s,
+                             -s.lateral_max_fall_rate_per_s * ts)
+            mu = float(np.clip(self.mu + change, s.min_friction, s.max_friction))
+            # what the step already took out of the error: without it the smoothing's lag
+            # overshoots a fall by 14 % of the step (1.0 -> 0.6: 0.545)
+            self._error -= self._sens * (mu - self.mu)
+            self.mu = mu
+        if not sliding:
             self._error = self._sens = 0.0
         self.mu = float(min(max(self.mu, self.floor), s.max_friction))
         return self.theta
@@ -308,8 +317,7 @@ class LateralFrictionEstimator:
         measurement, and the floor it sets on mu."""
         s, ts, prev = self.settings, self.sample_time_s, self._prev
         beta_rate = (y[1] - prev[1]) / ts
-        gate = 1.0 if s.lateral_smoothing_s == 0 else min(1.0, ts / s.lateral_smoothing_s)
-        self._beta_rate += gate * (beta_rate - self._beta_rate)
+        self._beta_rate += min(1.0, ts / STEADINESS_FILTER_S) * (beta_rate - self._beta_rate)
         accel = np.array([(y[0] - prev[0]) / ts, 0.5 * (y[0] + prev[0]) * (
             beta_rate + 0.5 * (y[2] + prev[2]))])
         self._accel += min(1.0, ts / s.lateral_floor_smoothing_s) * (accel - self._accel)

@@ -137,6 +137,32 @@ def test_no_slide_no_learning(state):
     np.testing.assert_array_equal(mu, VP.friction_coefficient)
 
 
+def test_a_building_slide_is_not_read_as_friction():
+    # beta moving at 0.6 rad/s (an initiation or a catch): the model's forces are wrong for
+    # other reasons there, the steadiness gate keeps the estimate put
+    s = FrictionEstimatorSettings(method="lateral")
+    est = make_friction_estimator(s, VP, TS)
+    x = np.array([17.0, -0.03, 0.9, -2.0, 30.0])
+    mus = []
+    for k in range(60):
+        y = x[:3] + [0.0, -0.006 * k, 0.0]  # beta from -0.03 rad at -0.6 rad/s
+        est.hold(y, x[3], x[4])
+        mus.append(est.update(y + [0.0, -0.006, 0.0])[0])
+    np.testing.assert_array_equal(mus, VP.friction_coefficient)
+
+
+def test_the_car_own_acceleration_is_a_floor():
+    # 0.9 g of lateral acceleration (V r = 17 m/s x 0.519 rad/s, steady): whatever the
+    # estimate was, mu >= 0.9 / 1.1 = 0.82 once the 0.5 s smoothing has seen it
+    est = make_friction_estimator(FrictionEstimatorSettings(), VP, TS)
+    est.mu = 0.3
+    y = np.array([17.0, -0.02, 0.9 * VP.gravity_mps2 / 17.0])
+    for _ in range(300):
+        est.hold(y, 0.0, 20.0)
+        mu = est.update(y)[0]
+    assert mu == pytest.approx(0.9 / 1.1, abs=0.005)
+
+
 @pytest.mark.parametrize("field, value", [("method", "mhe"), ("lateral_time_constant_s", 0.0),
                                           ("lateral_gate_g", 3.0),
                                           ("lateral_max_rate_per_s", -1.0)])
