@@ -61,11 +61,13 @@ class FrictionEstimatorSettings:
     | lateral_floor_smoothing_s | s | low-pass of the measured acceleration for that floor |
     """
 
-    # On (not in the paper; `paper`: off), with the lateral method: on a wet road (mu x
-    # 0.6) it holds CommonRoad 0.022 rad instead of 0.106, double-track 0.015 instead of
-    # 0.069, single-track 0.017 instead of 0.051; a drop to x 0.7 mid-drift no longer spins
-    # CommonRoad (0.040 rad). Cost: MuJoCo paper-drift 0.027 instead of 0.016 (README).
-    friction_adaptation: bool = True
+    # Off: with the lateral method on, a wet road (mu x 0.6) holds CommonRoad 0.052 rad
+    # instead of 0.106, double-track 0.036 instead of 0.069, single-track 0.024 instead of
+    # 0.051, and a friction drop no longer spins CommonRoad; but the MuJoCo car's nominal
+    # drifts no longer settle within drift-v1's 3 s (3.17 s: paper-drift, -right, the
+    # transition) and its Monte-Carlo holds 18 of 30 draws instead of 19: it does not help
+    # every plant (docs/results/road-changes.md, branch issue-23).
+    friction_adaptation: bool = False
     random_walk_per_sqrt_s: float = 0.1
     prior_std: float = 0.2
     error_speed_mps: float = 0.02
@@ -74,8 +76,9 @@ class FrictionEstimatorSettings:
     min_friction: float = 0.2
     max_friction: float = 2.0
     saturation_gate: float = 0.7
-    # "lateral", not the EKF: the EKF's yaw channel reads the model's other errors and the
-    # wheel spin-up as friction (MuJoCo paper-drift 0.148, CommonRoad 0.270 rad with it)
+    # "lateral", not the EKF, when adaptation is on: the EKF's yaw channel reads the model's
+    # other errors and the wheel spin-up as friction (MuJoCo paper-drift 0.148, CommonRoad
+    # 0.270 rad with it)
     method: str = "lateral"
     lateral_time_constant_s: float = 1.0
     lateral_gate_g: float = 0.5

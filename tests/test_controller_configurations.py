@@ -7,7 +7,7 @@ import casadi as ca
 import pytest
 
 from controller.nmpc import NmpcSettings
-from controller.ocp import residual
+from controller.ocp import nominal_parameters, residual
 from controller.paper import PAPER_SETTINGS
 from controller.supervisor import SupervisorSettings
 from controller.vehicle import VehicleParams
@@ -43,8 +43,9 @@ def _sideslip_rate_excess(beta_rate_target: float, limit: float) -> float:
     vp = VehicleParams()
     xi = ca.DM([15.0, 0.0, 0.0, 0.0, 0.0])
     u, ref = ca.DM.zeros(2), ca.DM([15.0, 0.0])
-    p = ca.DM([0.0, beta_rate_target, 0.0, vp.friction_coefficient, vp.friction_coefficient])
-    h = residual(xi, u, ref, p, vp, 0.8, limit)
+    p = nominal_parameters(vp)
+    p[1] = beta_rate_target
+    h = residual(xi, u, ref, ca.DM(p), vp, 0.8, limit)
     return float(h[5])
 
 
