@@ -23,6 +23,7 @@ slip of another shape) it is an effective value, not the road's. README, "Choice
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import casadi as ca
 import numpy as np
@@ -59,15 +60,15 @@ class FrictionEstimatorSettings:
     | lateral_max_sideslip_rate_radps | rad/s | learn only while abs(d beta/dt) is below this |
     | lateral_floor_margin | - | mu >= abs(a) / (margin g) at every sample (a: the car's) |
     | lateral_floor_smoothing_s | s | low-pass of the measured acceleration for that floor |
+    | lateral_deadband | - | the model keeps the vehicle's mu while the estimate is this close |
     """
 
-    # Off: with the lateral method on, a wet road (mu x 0.6) holds CommonRoad 0.052 rad
-    # instead of 0.106, double-track 0.036 instead of 0.069, single-track 0.024 instead of
-    # 0.051, and a friction drop no longer spins CommonRoad; but the MuJoCo car's nominal
-    # drifts no longer settle within drift-v1's 3 s (3.17 s: paper-drift, -right, the
-    # transition) and its Monte-Carlo holds 18 of 30 draws instead of 19: it does not help
-    # every plant (docs/results/road-changes.md, branch issue-23).
-    friction_adaptation: bool = False
+    # On (not in the paper; `paper`: off), the lateral method: on a wet road (mu x 0.6)
+    # CommonRoad holds 0.053 rad instead of 0.106, double-track 0.032 instead of 0.069,
+    # single-track 0.025 instead of 0.051, MuJoCo 0.031 instead of 0.040 with its 5.7 rad
+    # wheel saw gone; drift-v1 matrix 23 of 36 instead of 21, no cell lost. Cost: the MuJoCo
+    # Monte-Carlo holds 18 of the first 30 draws instead of 19 (docs/results/road-changes.md)
+    friction_adaptation: bool = True
     random_walk_per_sqrt_s: float = 0.1
     prior_std: float = 0.2
     error_speed_mps: float = 0.02
@@ -101,6 +102,13 @@ class FrictionEstimatorSettings:
     # at any time, a bound that lifts an estimate a transient pushed too low.
     lateral_floor_margin: float = 1.1
     lateral_floor_smoothing_s: float = 0.5
+    # The prediction model keeps Table I's mu until the estimate is evidently off: on a dry
+    # road the effective friction the estimate finds wanders with the car and the request
+    # (MuJoCo 0.95-1.03, CommonRoad 0.98-0.99, double-track 0.88-0.92), and following
+    # those few hundredths changed the MuJoCo car's response to a new request (settling
+    # 3.17 s instead of 0.8). Within 0.06 of the vehicle's mu the model uses it; from 0.12
+    # on the estimate itself; linear (continuous) in between.
+    lateral_deadband: float = 0.06
 
     def __post_init__(self) -> None:
         check_fields(self)
@@ -131,6 +139,7 @@ class FrictionEstimatorSettings:
                       unit="rad/s")
         require_range(self, "lateral_floor_margin", 1.0, 10.0)
         require_range(self, "lateral_floor_smoothing_s", 0.0, 10.0, low_open=True, unit="s")
+        require_range(self, "lateral_deadband", 0.0, 1.0)
 
 
 def make_friction_estimator(settings: FrictionEstimatorSettings, vehicle: VehicleParams,
@@ -269,7 +278,12 @@ class LateralFrictionEstimator:
 
     @property
     def theta(self) -> np.ndarray:
-        return np.array([self.mu, self.mu])
+        """What the prediction model uses on both axles: the estimate, or the vehicle's mu
+        while the estimate is within lateral_deadband of it (continuous beyond)."""
+        nominal, band = self.vehicle.friction_coefficient, self.settings.lateral_deadband
+        d = self.mu - nominal
+        used = d if abs(d) >= 2 * band else math.copysign(2 * max(abs(d) - band, 0.0), d)
+        return np.full(2, nominal + used)
 
     def update(self, measured, disturbance=None) -> np.ndarray:
         """New measurement [V, beta, r]; returns [mu, mu] (disturbance: unused, the estimate

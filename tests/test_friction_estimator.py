@@ -163,6 +163,16 @@ def test_the_car_own_acceleration_is_a_floor():
     assert mu == pytest.approx(0.9 / 1.1, abs=0.005)
 
 
+@pytest.mark.parametrize("estimate, used", [(1.03, 1.0), (0.95, 1.0), (0.92, 0.96), (0.88, 0.88),
+                                             (0.6, 0.6), (1.1, 1.08), (1.2, 1.2)])
+def test_the_model_keeps_table_one_until_the_road_is_evidently_different(estimate, used):
+    # the dead band (0.06, identity from 0.12 on, linear between): a dry road's wandering
+    # effective friction (MuJoCo 0.95-1.03) leaves the model at Table I's 1.0
+    est = make_friction_estimator(FrictionEstimatorSettings(), VP, TS)
+    est.mu = estimate
+    np.testing.assert_allclose(est.theta, [used, used], atol=1e-12)
+
+
 @pytest.mark.parametrize("field, value", [("method", "mhe"), ("lateral_time_constant_s", 0.0),
                                           ("lateral_gate_g", 3.0),
                                           ("lateral_max_rate_per_s", -1.0)])
@@ -173,9 +183,9 @@ def test_bad_lateral_settings_name_the_field(field, value):
 
 # ------------------------------------------------------------- closed loop, road changes
 def _road_change(scenario: str, plant: str):
-    """run_drift with the lateral estimate on (it is off by default: README "Choices");
-    (metrics, time, rear friction estimate)."""
-    res = run_drift(load(scenario, ["estimator.friction_adaptation=true"], plant=plant))
+    """run_drift with the defaults (the lateral estimate on); (metrics, time, the rear
+    friction the prediction model used)."""
+    res = run_drift(load(scenario, plant=plant))
     col = res.recorder.column
     return res.metrics, col("time_s"), col("friction_rear")
 
@@ -203,7 +213,7 @@ def test_a_wet_road_is_learnt_on_the_wheel_spin_plants(plant):
     # paper-drift-wet (mu x 0.6 from the start): within 3 s of activation the estimate is
     # within 0.1 of the road on every plant (measured at 8-30 s: double-track 0.53-0.58,
     # CommonRoad 0.60-0.68, MuJoCo 0.61-0.64; an effective friction, so not exactly 0.6),
-    # and the drift holds (0.036 / 0.052 / 0.031 rad; without the estimate 0.069 / 0.106 /
+    # and the drift holds (0.032 / 0.053 / 0.031 rad; without the estimate 0.069 / 0.106 /
     # 0.040, docs/results/road-changes.md)
     m, t, mu = _road_change("paper-drift-wet", plant)
     _assert_holds(m, 0.06)
@@ -217,7 +227,7 @@ def test_a_wet_road_is_learnt_on_the_wheel_spin_plants(plant):
     "follows (1.03 -> 1.2 in 2 s, then on to 1.35 as the drift is lost) but on the "
     "grippier road the car has no power drift at the request (beta_ref -0.35 rad at 17 "
     "m/s, open differential): the throttle sits at 100 % from 21 s, V falls to 11.9 m/s "
-    "and beta to -0.08 rad (hold 0.098 rad; without the estimate 0.084, the same loss); "
+    "and beta to -0.08 rad (hold 0.092 rad; without the estimate 0.084, the same loss); "
     "branch issue-23, docs/results/road-changes.md"))
 def test_mujoco_holds_a_friction_rise():
     m, _, _ = _road_change("paper-drift-friction-rise", "mujoco")
