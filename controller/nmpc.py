@@ -245,8 +245,8 @@ def _check_bounds(s: NmpcSettings) -> None:
     require_range(s, "max_sideslip_rad", 0.01, math.pi / 2, unit="rad",
                   why="beta_max normalises the sideslip error; drifts are tenths of a rad")
     require_range(s, "max_steer_wheel_rad", 0.0, 10 * math.pi, low_open=True, unit="rad")
-    require_range(s, "max_throttle_pct", 0.0, 100.0, low_open=True, unit="%",
-                  why="the pedal's range")
+    require_range(s, "max_throttle_pct", 1.0, 100.0, unit="%",
+                  why="the pedal's range; it also normalises the throttle-variation cost")
     for name in ("min_stage_throttle_pct", "min_terminal_throttle_pct"):
         require_range(s, name, -100.0, 100.0, unit="%", why="the pedal's range, regeneration")
     require_range(s, "max_steer_rate_radps", 0.01, 100.0, unit="rad/s",
