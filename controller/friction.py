@@ -23,6 +23,7 @@ slip of another shape) it is an effective value, not the road's. README, "Choice
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import casadi as ca
 import numpy as np
@@ -30,8 +31,10 @@ import numpy as np
 from controller.model import NU, NX, front_lateral_force, rear_axle_capacity, slip_angles
 from controller.ocp import ND, NP, interval_step_function
 from controller.tyre import saturation_slip_tangent
-from controller.validation import check_fields, require, require_range
+from controller.validation import check_fields, require, require_range, short_repr
 from controller.vehicle import VehicleParams
+
+ESTIMATOR_METHODS = ("lateral", "ekf")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -47,9 +50,25 @@ class FrictionEstimatorSettings:
     | error_sideslip_rad, error_yaw_rate_radps | rad, rad/s | the same for beta and r |
     | min_friction, max_friction | - | the estimate's bounds |
     | saturation_gate | - | an axle's mu is updated while |tan alpha| / tan alpha_sat exceeds this |
+    | method | - | "lateral" (one road mu from the lateral acceleration, below) or "ekf" |
+    | lateral_time_constant_s | s | how fast the lateral estimate follows its measurement |
+    | lateral_gate_g | - | learn while d(a_y)/d(mu) of the model exceeds this x g |
+    | lateral_min_sideslip_rad | rad | ... and the measured |beta| exceeds this (a slide) |
+    | lateral_max_rate_per_s | 1/s | bound of the estimate's rate of change (rising) |
+    | lateral_fall_time_constant_s, lateral_max_fall_rate_per_s | s, 1/s | the same, falling |
+    | lateral_smoothing_s | s | low-pass of the Newton step before that bound (sensor noise) |
+    | lateral_max_sideslip_rate_radps | rad/s | learn only while abs(d beta/dt) is below this |
+    | lateral_floor_margin | - | mu >= abs(a) / (margin g) at every sample (a: the car's) |
+    | lateral_floor_smoothing_s | s | low-pass of the measured acceleration for that floor |
+    | lateral_deadband | - | the model keeps the vehicle's mu while the estimate is this close |
     """
 
-    friction_adaptation: bool = False
+    # On (not in the paper; `paper`: off), the lateral method: on a wet road (mu x 0.6)
+    # CommonRoad holds 0.053 rad instead of 0.106, double-track 0.032 instead of 0.069,
+    # single-track 0.025 instead of 0.051, MuJoCo 0.031 instead of 0.040 with its 5.7 rad
+    # wheel saw gone; drift-v1 matrix 23 of 36 instead of 21, no cell lost. Cost: the MuJoCo
+    # Monte-Carlo holds 18 of the first 30 draws instead of 19 (docs/results/road-changes.md)
+    friction_adaptation: bool = True
     random_walk_per_sqrt_s: float = 0.1
     prior_std: float = 0.2
     error_speed_mps: float = 0.02
@@ -58,6 +77,38 @@ class FrictionEstimatorSettings:
     min_friction: float = 0.2
     max_friction: float = 2.0
     saturation_gate: float = 0.7
+    # "lateral", not the EKF, when adaptation is on: the EKF's yaw channel reads the model's
+    # other errors and the wheel spin-up as friction (MuJoCo paper-drift 0.148, CommonRoad
+    # 0.270 rad with it)
+    method: str = "lateral"
+    lateral_time_constant_s: float = 1.0
+    lateral_gate_g: float = 0.5
+    lateral_min_sideslip_rad: float = 0.1
+    lateral_max_rate_per_s: float = 0.5
+    # Falling faster than rising: a friction the model over-estimates spins the car (the
+    # plans trust grip that is not there, e.g. mu x 0.5: the rear lets go within 1 s of the
+    # throttle step), one it under-estimates only makes the plans lift more. 0.3 s, 2 /s.
+    lateral_fall_time_constant_s: float = 0.3
+    lateral_max_fall_rate_per_s: float = 2.0
+    lateral_smoothing_s: float = 0.2
+    # Quasi-steady only: while a slide builds or is caught (beta moving at 0.5-0.8 rad/s)
+    # the model's forces are wrong for reasons other than mu (the rear's force falling as
+    # it lets go, wheel spin); on a Monte-Carlo MuJoCo draw that initiation read as mu
+    # falling 1.0 -> 0.21 in 0.4 s, where the estimate then stuck. 0.3 rad/s: a held
+    # drift's beta moves by less than 0.1 rad/s.
+    lateral_max_sideslip_rate_radps: float = 0.3
+    # A physical floor: the tyres cannot accelerate the car by more than mu g (about; a
+    # combined-slip tyre peaks up to ~1.1 mu F_z, CommonRoad's), so mu >= |a| / (1.1 g)
+    # at any time, a bound that lifts an estimate a transient pushed too low.
+    lateral_floor_margin: float = 1.1
+    lateral_floor_smoothing_s: float = 0.5
+    # The prediction model keeps Table I's mu until the estimate is evidently off: on a dry
+    # road the effective friction the estimate finds wanders with the car and the request
+    # (MuJoCo 0.95-1.03, CommonRoad 0.98-0.99, double-track 0.88-0.92), and following
+    # those few hundredths changed the MuJoCo car's response to a new request (settling
+    # 3.17 s instead of 0.8). Within 0.06 of the vehicle's mu the model uses it; from 0.12
+    # on the estimate itself; linear (continuous) in between.
+    lateral_deadband: float = 0.06
 
     def __post_init__(self) -> None:
         check_fields(self)
@@ -74,6 +125,28 @@ class FrictionEstimatorSettings:
         require(self.min_friction < self.max_friction, self, "min_friction",
                 "must be < max_friction")
         require_range(self, "saturation_gate", 0.0, 1.0)
+        require(self.method in ESTIMATOR_METHODS, self, "method",
+                f"must be one of {ESTIMATOR_METHODS}, got {short_repr(self.method)}")
+        require_range(self, "lateral_time_constant_s", 0.0, 100.0, low_open=True, unit="s")
+        require_range(self, "lateral_gate_g", 0.0, 2.0, low_open=True)
+        require_range(self, "lateral_min_sideslip_rad", 0.0, 1.0, unit="rad")
+        require_range(self, "lateral_max_rate_per_s", 0.0, 100.0, low_open=True, unit="1/s")
+        require_range(self, "lateral_fall_time_constant_s", 0.0, 100.0, low_open=True, unit="s")
+        require_range(self, "lateral_max_fall_rate_per_s", 0.0, 100.0, low_open=True,
+                      unit="1/s")
+        require_range(self, "lateral_smoothing_s", 0.0, 10.0, unit="s")
+        require_range(self, "lateral_max_sideslip_rate_radps", 0.0, 100.0, low_open=True,
+                      unit="rad/s")
+        require_range(self, "lateral_floor_margin", 1.0, 10.0)
+        require_range(self, "lateral_floor_smoothing_s", 0.0, 10.0, low_open=True, unit="s")
+        require_range(self, "lateral_deadband", 0.0, 1.0)
+
+
+def make_friction_estimator(settings: FrictionEstimatorSettings, vehicle: VehicleParams,
+                            sample_time_s: float):
+    """The estimator `settings.method` names (both have update(), hold(), reset())."""
+    cls = LateralFrictionEstimator if settings.method == "lateral" else FrictionEstimator
+    return cls(settings, vehicle, sample_time_s)
 
 
 class FrictionEstimator:
@@ -87,8 +160,9 @@ class FrictionEstimator:
         step = interval_step_function(vehicle, 1)
         xi, p = ca.SX.sym("xi", NX), ca.SX.sym("p", NP)
         y = step(xi, ca.DM.zeros(NU), p, sample_time_s)[:ND]
+        mu = p[ND:ND + 2]
         self._predict = ca.Function("friction_prediction", [xi, p],
-                                    [y, ca.jacobian(y, p[ND:]), saturation(xi, p[ND:], vehicle)])
+                                    [y, ca.jacobian(y, mu), saturation(xi, mu, vehicle)])
         self._q = s.random_walk_per_sqrt_s**2 * sample_time_s * np.eye(2)
         self._r = np.diag([s.error_speed_mps, s.error_sideslip_rad,
                            s.error_yaw_rate_radps]) ** 2
@@ -106,7 +180,7 @@ class FrictionEstimator:
         y = np.asarray(measured, dtype=float)[:ND]
         if self._prev is not None:
             d = np.zeros(ND) if disturbance is None else np.asarray(disturbance, float)
-            p = np.concatenate([d, self.theta])
+            p = np.concatenate([d, self.theta, [0.0]])  # the anchor: cost only
             pred, h, sat = (np.asarray(v) for v in self._predict(self._prev, p))
             pred = pred.ravel()
             h = h * (sat.ravel() > self.settings.saturation_gate)  # gated axles: no update
@@ -147,3 +221,127 @@ def saturation(xi, mu, vp: VehicleParams):
                                     mu[0] * vp.static_front_axle_load_n)
     sat_r = saturation_slip_tangent(vp.rear_cornering_stiffness_npr, rear_max)
     return ca.vertcat(ca.fabs(tan_f) / sat_f, ca.fabs(tan_r) / sat_r)
+
+
+# The steadiness gate's d beta / dt is smoothed over 0.1 s: short enough that a slide
+# building at 0.6 rad/s from beta ~ 0 has closed the gate by the time |beta| reaches the
+# 0.1 rad sideslip gate (0.2 s would let the first 0.1 s through), long enough that 0.01
+# rad of beta noise (0.14 rad/s after it) does not close it in a held drift.
+STEADINESS_FILTER_S = 0.1
+
+
+class LateralFrictionEstimator:
+    """One road friction mu (both axles) from the car's lateral acceleration in a slide.
+
+    Why the lateral channel alone: with both axles at their limit the car's lateral force
+    is about mu times the total load, and the total load is m g whatever the load
+    transfer does between the axles, so the lateral acceleration measures the road's mu
+    and little else. The yaw moment (how the force splits between the axles) carries the
+    model's other errors (load transfer, stiffness, the open differential), which the
+    EKF on [mu_f, mu_r] read as friction; here they are left to the disturbance observer.
+
+    Every sample: the one-sample prediction of beta from the previous measurement and the
+    held commands, with no disturbance and mu for both axles, gives the error rate
+    e = (beta - beta_pred) / Ts (= the lateral-acceleration error / V) and its sensitivity
+    s = d e / d mu. While the model's lateral force depends on mu (s V >= lateral_gate_g g:
+    the axles are saturated) and the car slides (|beta| >= lateral_min_sideslip_rad, so
+    that the wheel spin-up before the slide, where the rear grips longer than the model
+    expects, is not read as friction), mu moves towards the Newton step e / s with the
+    time constant lateral_time_constant_s, at most lateral_max_rate_per_s (falling: the
+    lateral_fall_* pair, quicker, as an over-estimate spins the car). Outside the gate
+    it stays. The step is first low-pass filtered over lateral_smoothing_s: e is a
+    difference of two noisy beta samples (0.01 rad of noise is a Newton step of ~2.7 per
+    sample at 17 m/s), which the smoothing sums into a telescoping series before the rate
+    bound; clipped raw, the noise would swamp the bound and slow the estimate fivefold.
+    """
+
+    def __init__(self, settings: FrictionEstimatorSettings, vehicle: VehicleParams,
+                 sample_time_s: float):
+        self.settings = settings
+        self.vehicle = vehicle
+        self.sample_time_s = ts = sample_time_s
+        step = interval_step_function(vehicle, 1)
+        xi, mu = ca.SX.sym("xi", NX), ca.SX.sym("mu")
+        beta = step(xi, ca.DM.zeros(NU), ca.vertcat(ca.DM.zeros(ND), mu, mu, 0.0), ts)[1]
+        self._predict = ca.Function("lateral_friction_prediction", [xi, mu],
+                                    [beta, ca.jacobian(beta, mu)])
+        self.reset()
+
+    def reset(self) -> None:
+        self.mu = self.vehicle.friction_coefficient
+        self.learning = False
+        self._error = self._sens = 0.0  # smoothed error rate and its sensitivity to mu
+        self._beta_rate = 0.0  # smoothed d beta / dt (the steadiness gate)
+        self._accel = np.zeros(2)  # smoothed [dV/dt, V (d beta/dt + r)] (the floor)
+        self.floor = 0.0
+        self._prev: np.ndarray | None = None
+
+    @property
+    def theta(self) -> np.ndarray:
+        """What the prediction model uses on both axles: the estimate, or the vehicle's mu
+        while the estimate is within lateral_deadband of it (continuous beyond)."""
+        nominal, band = self.vehicle.friction_coefficient, self.settings.lateral_deadband
+        d = self.mu - nominal
+        used = d if abs(d) >= 2 * band else math.copysign(2 * max(abs(d) - band, 0.0), d)
+        return np.full(2, nominal + used)
+
+    def update(self, measured, disturbance=None) -> np.ndarray:
+        """New measurement [V, beta, r]; returns [mu, mu] (disturbance: unused, the estimate
+        explains the model's own error)."""
+        s, ts = self.settings, self.sample_time_s
+        y = np.asarray(measured, dtype=float)
+        self.learning = sliding = False
+        if self._prev is not None:
+            self._track_acceleration(y)
+            # outside a slide the model is not evaluated at all
+            sliding = abs(y[1]) >= s.lateral_min_sideslip_rad
+        if sliding:
+            pred, sens = (float(v) for v in self._predict(self._prev, self.mu))
+            rate_error, rate_sens = (y[1] - pred) / ts, sens / ts
+            # the error and its sensitivity are smoothed apart and divided after: their
+            # noise is correlated (both depend on the held, noisy beta), and the mean of
+            # the ratio would carry that correlation as a bias (0.08 at 0.01 rad). They are
+            # smoothed through the whole slide, so that the steadiness gate's closing and
+            # opening does not restart the filter from one noisy sample.
+            smooth = 1.0 if s.lateral_smoothing_s == 0 else min(1.0, ts / s.lateral_smoothing_s)
+            if self._sens == 0.0:
+                self._error, self._sens = rate_error, rate_sens
+            self._error += smooth * (rate_error - self._error)
+            self._sens += smooth * (rate_sens - self._sens)
+            self.learning = (abs(self._beta_rate) <= s.lateral_max_sideslip_rate_radps
+                             and abs(self._sens) * max(y[0], 1.0)
+                             >= s.lateral_gate_g * self.vehicle.gravity_mps2)
+        if self.learning:
+            step = self._error / self._sens
+            if step >= 0:
+                change = min(step * ts / s.lateral_time_constant_s,
+                             s.lateral_max_rate_per_s * ts)
+            else:
+                change = max(step * ts / s.lateral_fall_time_constant_s,
+                             -s.lateral_max_fall_rate_per_s * ts)
+            mu = float(np.clip(self.mu + change, s.min_friction, s.max_friction))
+            # what the step already took out of the error: without it the smoothing's lag
+            # overshoots a fall by 14 % of the step (1.0 -> 0.6: 0.545)
+            self._error -= self._sens * (mu - self.mu)
+            self.mu = mu
+        if not sliding:
+            self._error = self._sens = 0.0
+        self.mu = float(min(max(self.mu, self.floor), s.max_friction))
+        return self.theta
+
+    def _track_acceleration(self, y: np.ndarray) -> None:
+        """Smoothed d beta / dt and the car's acceleration from this and the previous
+        measurement, and the floor it sets on mu."""
+        s, ts, prev = self.settings, self.sample_time_s, self._prev
+        beta_rate = (y[1] - prev[1]) / ts
+        self._beta_rate += min(1.0, ts / STEADINESS_FILTER_S) * (beta_rate - self._beta_rate)
+        accel = np.array([(y[0] - prev[0]) / ts, 0.5 * (y[0] + prev[0]) * (
+            beta_rate + 0.5 * (y[2] + prev[2]))])
+        self._accel += min(1.0, ts / s.lateral_floor_smoothing_s) * (accel - self._accel)
+        self.floor = float(np.hypot(*self._accel)) / (s.lateral_floor_margin
+                                                       * self.vehicle.gravity_mps2)
+
+    def hold(self, measured, steer_wheel_rad: float, throttle_pct: float) -> None:
+        """The state the next prediction starts from (as FrictionEstimator.hold)."""
+        self._prev = np.array([*np.asarray(measured, float)[:ND], steer_wheel_rad,
+                               throttle_pct])
