@@ -263,3 +263,35 @@ def test_sweep_oracle_with_a_bad_vary_is_one_line_and_exit_2(capsys, tmp_path):
     assert code == 2
     err = capsys.readouterr().err.strip()
     assert "--vary" in err and len(err.splitlines()) == 1
+
+
+@pytest.mark.slow
+def test_an_interrupted_score_resumes_without_redoing_finished_runs(tmp_path, capsys):
+    """The quick suite on the single-track plant (every run cut to 20 s), stopped after its
+    first runs, then run again: the second call reuses what the first stored, and a third
+    reuses everything and gives the same scorecard."""
+    args = ["score", "--quick", "--plants", "single-track", "--samples", "1", "--drivers", "1",
+            "--set", "duration_s=20.0", "--workers", "2", "--quiet", "--out", str(tmp_path / "s")]
+    import drift_testbed.experiments.scorecard as scorecard
+
+    real = scorecard.execute_tasks
+
+    def first_three(tasks, *a, **kw):  # the first call stores three runs, then "Ctrl-C"
+        lost, _ = real(tasks[:3], *a, **kw)
+        return lost, True
+
+    scorecard.execute_tasks = first_three
+    try:
+        assert cli.main(args) == 130
+    finally:
+        scorecard.execute_tasks = real
+    capsys.readouterr()
+    assert cli.main(args) == 0
+    out = capsys.readouterr().out
+    assert "10 runs (3 reused)" in out
+    card = json.loads((tmp_path / "s" / "scorecard.json").read_text())
+    assert card["verdict_counts"]["single-track"]["runs"] == 4 + 1 + 2 + 1 + 1
+    assert cli.main(args) == 0
+    assert "10 runs (10 reused)" in capsys.readouterr().out
+    again = json.loads((tmp_path / "s" / "scorecard.json").read_text())
+    assert again["verdict_counts"] == card["verdict_counts"]

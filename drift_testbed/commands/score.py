@@ -77,5 +77,7 @@ def main(args) -> int:
         return 130
     progress.done()
     print(markdown(card))
+    runs = card["runs"]
+    print(f"{runs['planned']} runs ({runs['reused']} reused)")
     print(f"wrote {out}/scorecard.json, scorecard.md, scorecard.png and runs/<id>/")
     return 1 if report_lost_runs("score", card["lost_runs"]) else 0

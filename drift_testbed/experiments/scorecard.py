@@ -203,21 +203,27 @@ def _run_score(controller: str, plants: list[str], out: Path, studies: list[Stud
                                       scheduler=scheduler, on_stored=stored)
     attribution = {}
     if oracle and not interrupted:
+        # every plant's oracle runs in one pass, so the workers stay busy
+        told = {}
         for st in studies:
-            if st.name != "monte_carlo":
-                continue
+            if st.name == "monte_carlo":
+                nominal = build_scenario(st.text, st.source, base, st.plant)
+                told[st.plant] = (st, oracle_mod.oracle_plans(
+                    st.plans, collect_rows(out, st.plans), st.text,
+                    get_plant_spec(st.plant), nominal.vehicle))
+        oracle_tasks = [t for st, plans in told.values()
+                        for t in _tasks(dataclasses.replace(st, plans=plans), done)]
+        more_lost, interrupted = execute_tasks(
+            oracle_tasks, {p.run_id: p for _st, plans in told.values() for p in plans},
+            runs_dir, workers=workers, scheduler=scheduler)
+        lost += more_lost
+        for plant, (st, plans) in told.items():
             rows = collect_rows(out, st.plans)
-            nominal = build_scenario(st.text, st.source, base, st.plant)
-            told = oracle_mod.oracle_plans(st.plans, rows, st.text,
-                                           get_plant_spec(st.plant), nominal.vehicle)
-            told_study = dataclasses.replace(st, plans=told)
-            more_lost, interrupted = execute_tasks(
-                _tasks(told_study, done), {p.run_id: p for p in told}, runs_dir,
-                workers=workers, scheduler=scheduler)
-            lost += more_lost
-            oracle_mod.attribute(rows, st.plans, told, collect_rows(out, told))
-            attribution[st.plant] = oracle_mod.summary(rows)
+            oracle_mod.attribute(rows, st.plans, plans, collect_rows(out, plans))
+            attribution[plant] = oracle_mod.summary(rows)
     card = scorecard(controller, suite, plants, studies, out, attribution)
+    card["runs"] = {"planned": total, "reused": total - len(tasks),
+                    "damaged_rerun": len(scan.damaged)}
     card["lost_runs"] = lost
     card["interrupted"] = interrupted
     write_scorecard(out, card)
