@@ -42,7 +42,9 @@ class StateArchive(RunObserver):
         self.plans: list[np.ndarray] = []
         self.plan_times: list[np.ndarray] = []
         self.wheel_sample: list[int] = []
-        self.wheel_rows: dict[str, list[np.ndarray]] = {f: [] for f in WHEEL_FIELDS}
+        # the plant's WheelData as given (wheel_data() returns fresh arrays), stacked once
+        # in arrays(): no per-field conversion per archived sample
+        self.wheel_rows: list = []
 
     def on_start(self, info, plant) -> None:
         self._wheels = bool(plant.capabilities.wheel_data)
@@ -64,10 +66,8 @@ class StateArchive(RunObserver):
             self.plans.append(plan)
             self.plan_times.append(np.asarray(times, dtype=np.float32))
         if self._wheels:
-            w = plant.wheel_data()
             self.wheel_sample.append(k)
-            for f in WHEEL_FIELDS:
-                self.wheel_rows[f].append(np.asarray(getattr(w, f)))
+            self.wheel_rows.append(plant.wheel_data())
 
     def arrays(self) -> dict[str, np.ndarray]:
         """The states.npz entries (see the module docstring)."""
@@ -85,6 +85,6 @@ class StateArchive(RunObserver):
                        wheel_names=np.array(self.wheel_names),
                        wheel_axles=np.array(self.wheel_axles))
             for f in WHEEL_FIELDS:
-                rows = np.array(self.wheel_rows[f])
+                rows = np.array([np.asarray(getattr(w, f)) for w in self.wheel_rows])
                 out[f"wheel_{f}"] = rows if f == "in_contact" else rows.astype(np.float32)
         return out

@@ -4,7 +4,8 @@ Every controller sample (acados / do-mpc style, explicit):
 1. measure [V, beta, r] from the plant (with the plant's sensor latency and noise);
 2. read the driver (if any);
 3. controller.step -> actuator commands, log columns, plan, events;
-4. log one preallocated row; tell the observer;
+4. log one preallocated row (Recorder.write_sample); tell the observer (the row as a
+   RowView: the recorded values by column name);
 5. end the run if the controller aborted or the task says the car is lost (spin-out);
 6. hold the commands for the plant steps of the sample (zero-order hold, Sec. IV).
 The plant step count per sample is sample_time / plant step, which must be an
@@ -117,19 +118,15 @@ def run_closed_loop(plant: Plant, controller: Controller, duration_s: float, *,
                     out = controller.step(t, y, drv)
                     xy = plant.position_m()
                     true_v, true_beta = plant.speed_mps(), plant.sideslip_rad()
-                    row = {"time_s": t, "speed_mps": y[0], "sideslip_rad": y[1],
-                           "yaw_rate_radps": y[2], "speed_ref_mps": out.speed_ref_mps,
-                           "sideslip_ref_rad": out.sideslip_ref_rad,
-                           "driver_steer_rad": drv.steer_wheel_rad if drv else math.nan,
-                           "driver_throttle_pct": drv.throttle_pct if drv else math.nan,
-                           "applied_steer_rad": out.steer_wheel_rad,
-                           "applied_throttle_pct": out.throttle_pct,
-                           "road_wheel_angle_rad": plant.road_wheel_angle_rad(),
-                           "active": float(out.active), "solve_time_ms": out.solve_time_ms,
-                           "x_m": xy[0], "y_m": xy[1], "heading_rad": plant.heading_rad(),
-                           "true_speed_mps": true_v, "true_sideslip_rad": true_beta,
-                           **out.log}
-                    rec.append(row)
+                    # LOOP_COLUMNS in order, then the controller's log by column index:
+                    # no dict per sample (the row reads back as a RowView)
+                    row = rec.write_sample(
+                        (t, y[0], y[1], y[2], out.speed_ref_mps, out.sideslip_ref_rad,
+                         drv.steer_wheel_rad if drv else math.nan,
+                         drv.throttle_pct if drv else math.nan,
+                         out.steer_wheel_rad, out.throttle_pct, plant.road_wheel_angle_rad(),
+                         float(out.active), out.solve_time_ms, xy[0], xy[1],
+                         plant.heading_rad(), true_v, true_beta), out.log)
                     if has_qpos:
                         if qpos is None:
                             qpos = np.full((n_ctrl + 1, plant.qpos().size), np.nan)

@@ -31,7 +31,8 @@ class RunObserver:
 
         row: the values written to timeseries.csv for this sample (LOOP_COLUMNS of
              drift_testbed.sim.loop plus the controller's columns; NaN where not
-             applicable);
+             applicable), a read-only Mapping of column name to float (from the loop a
+             drift_testbed.sim.recorder.RowView, which may be kept: it does not change);
         control: the controller's drift_testbed.controllers.ControlOutput (mode, plan
              (nodes, 5) [V, beta, r, delta_c, tau_c] with plan_times_s, or None).
         """

@@ -106,9 +106,13 @@ class MujocoPlant(Plant):
         self._motor_act = m.actuator("motor").id
         self._gear = float(m.actuator_gear[self._motor_act, 0])
         self._spin_dof = [m.jnt_dofadr[m.joint(f"{c}_spin").id] for c in CORNERS]
+        self._spin_dofs = np.array(self._spin_dof)
         self._susp_qpos = [m.jnt_qposadr[m.joint(f"{c}_suspension").id] for c in CORNERS]
         self._hub_site = [m.site(f"{c}_hub").id for c in CORNERS]
-        self._pair_geom = {m.geom(f"{c}_tyre").id: k for k, c in enumerate(CORNERS)}
+        self._hub_sites = np.array(self._hub_site)
+        self._hub_velocity = np.zeros((4, 6))
+        self._geom_tyre = {m.geom(f"{c}_tyre").id: k for k, c in enumerate(CORNERS)}
+        self._contact_force = np.zeros(6)
         up = {c: np.array(m.body_pos[m.body(f"{c}_upright").id]) for c in CORNERS}
         self.wheelbase_m = float(
             np.mean([up[c][0] for c in FRONT]) - np.mean([up[c][0] for c in REAR])
@@ -196,6 +200,7 @@ class MujocoPlant(Plant):
         # Rolling radius = hub height over the road when loaded (tyre deflection ~1 mm).
         wheel_z = [d.xpos[m.body(f"{c}_wheel").id][2] for c in CORNERS]
         self.rolling_radius_m = np.array(wheel_z)
+        self._rolling_radius = self.rolling_radius_m.tolist()
         self._settled_loads = self._normal_loads()
         self._settled_cog_z = float(d.site("cog").xpos[2])
 
@@ -448,25 +453,37 @@ class MujocoPlant(Plant):
             getattr(d, name)[:] = getattr(src, name)
         d.time = src.time
         mujoco.mj_forward(m, d)
-        res = np.zeros(6)
-        kappa, alpha, heading = np.zeros(4), np.zeros(4), np.zeros((4, 2))
-        for k in range(4):
-            x_axis = d.site_xmat[self._hub_site[k]].reshape(3, 3)[:2, 0]
-            heading[k] = x_axis / np.linalg.norm(x_axis)
-            mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_SITE, self._hub_site[k], res, 0)
-            hx, hy = heading[k]
-            vx = res[3] * hx + res[4] * hy
-            vy = -res[3] * hy + res[4] * hx
-            spin = d.qvel[self._spin_dof[k]] * self.rolling_radius_m[k]
-            kappa[k] = (spin - vx) / max(abs(vx), 0.5)
-            alpha[k] = -math.atan2(vy, abs(vx))
+        # Python floats over the four wheels and the few contacts: on arrays this small
+        # numpy's per-call cost (~1 us an operation) is the whole cost. The operations are
+        # the per-wheel formulas' (np.linalg.norm of a 2-vector is sqrt(x x + y y), a
+        # 3 x 3 product its sums in order): the same numbers bit for bit
+        # (tests/test_mujoco_stepping.py)
+        xmat = d.site_xmat[self._hub_sites].tolist()
+        vel = self._hub_velocity
+        for k, site in enumerate(self._hub_site):
+            mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_SITE, site, vel[k], 0)
+        spins = d.qvel[self._spin_dofs].tolist()
+        heading, kappa, alpha = [], [], []
+        for xm, v, spin, radius in zip(xmat, vel.tolist(), spins, self._rolling_radius,
+                                       strict=True):
+            ax, ay = xm[0], xm[3]  # the hub frame's x axis on the road plane
+            norm = math.sqrt(ax * ax + ay * ay)
+            hx, hy = ax / norm, ay / norm
+            heading.append((hx, hy))
+            vx = v[3] * hx + v[4] * hy
+            vy = -v[3] * hy + v[4] * hx
+            kappa.append((spin * radius - vx) / max(abs(vx), 0.5))
+            alpha.append(-math.atan2(vy, abs(vx)))
         world, touching = self._tyre_contacts(d, world_frame=True)
-        hx, hy = heading[:, 0], heading[:, 1]
+        fx, fy = [], []
+        for (hx, hy), (wx, wy, _) in zip(heading, world.tolist(), strict=True):
+            fx.append(hx * wx + hy * wy)
+            fy.append(-hy * wx + hx * wy)
         return WheelData(
             names=CORNERS, axles=("front", "front", "rear", "rear"),
-            slip_ratio=kappa, slip_angle_rad=alpha, normal_load_n=world[:, 2],
-            longitudinal_force_n=hx * world[:, 0] + hy * world[:, 1],
-            lateral_force_n=-hy * world[:, 0] + hx * world[:, 1], in_contact=touching)
+            slip_ratio=np.array(kappa), slip_angle_rad=np.array(alpha),
+            normal_load_n=world[:, 2], longitudinal_force_n=np.array(fx),
+            lateral_force_n=np.array(fy), in_contact=touching)
 
     def tyre_forces_body(self) -> np.ndarray:
         """Road force on each tyre (rows fl, fr, rl, rr) in the chassis frame, N."""
@@ -476,22 +493,36 @@ class MujocoPlant(Plant):
                        ) -> tuple[np.ndarray, np.ndarray]:
         """(road force on each tyre (4, 3) in the chassis (or world) frame, tyre in contact)."""
         m = self.model
-        rot = np.eye(3) if world_frame else _quat_mat(d.qpos[3:7])
-        out = np.zeros((4, 3))
+        out = [[0.0, 0.0, 0.0] for _ in range(4)]
         touching = np.zeros(4, bool)
-        f6 = np.zeros(6)
-        for i in range(d.ncon):
-            con = d.contact[i]
-            for side in (0, 1):
-                k = self._pair_geom.get(int(con.geom[side]))
-                if k is None:
-                    continue
-                touching[k] = True
-                mujoco.mj_contactForce(m, d, i, f6)
-                world = con.frame.reshape(3, 3).T @ f6[:3]
-                # the contact force acts on geom[1] along +normal, and on geom[0] opposite
-                out[k] += rot.T @ (world if side == 1 else -world)
-        return out, touching
+        n = d.ncon
+        if n:
+            # the contacts as lists: no MjContact object per contact
+            geoms, frames = d.contact.geom.tolist(), d.contact.frame.tolist()
+            rot_t = None if world_frame else _quat_mat(d.qpos[3:7]).T
+            f6 = self._contact_force
+            tyre_of = self._geom_tyre
+            for i in range(n):
+                for side in (0, 1):
+                    k = tyre_of.get(geoms[i][side])
+                    if k is None:
+                        continue
+                    touching[k] = True
+                    mujoco.mj_contactForce(m, d, i, f6)
+                    f0, f1, f2 = f6[0], f6[1], f6[2]
+                    c = frames[i]  # row-major 3 x 3: world = c^T f, written as its sums
+                    w = [f0 * c[0] + f1 * c[3] + f2 * c[6], f0 * c[1] + f1 * c[4] + f2 * c[7],
+                         f0 * c[2] + f1 * c[5] + f2 * c[8]]
+                    # the contact force acts on geom[1] along +normal, on geom[0] opposite
+                    if side == 0:
+                        w = [-x for x in w]
+                    if rot_t is not None:
+                        w = (rot_t @ np.array(w)).tolist()
+                    acc = out[k]
+                    acc[0] += w[0]
+                    acc[1] += w[1]
+                    acc[2] += w[2]
+        return np.array(out), touching
 
     def _normal_loads(self) -> np.ndarray:
         return self.tyre_forces_body()[:, 2]
