@@ -136,15 +136,27 @@ class CompiledFunction:
     nonzeros; dense matrices column-major). Not reentrant."""
 
     def __init__(self, lib: ctypes.CDLL, function: ca.Function, lock: threading.Lock,
-                 qp_stats: list | None, int_size: int):
+                 qp_stats: list | None, int_size: int,
+                 buffers: list[np.ndarray] | None = None):
+        """buffers: the caller's arrays for the inputs then the outputs (C-contiguous
+        float64, each of the argument's nnz), bound instead of new ones."""
         name = function.name()
         self._lock = lock
         self._qp_stats = qp_stats
         self.qp_status = self.qp_iterations = -1  # of the last HPIPM solve in this library
         int_type = {4: np.int32, 8: np.int64}[int_size]
-        self.inputs = {function.name_in(i): np.zeros(function.nnz_in(i))
-                       for i in range(function.n_in())}
-        self.outputs = {function.name_out(i): np.zeros(function.nnz_out(i))
+        n_in = function.n_in()
+        sizes = [function.nnz_in(i) for i in range(n_in)] + [
+            function.nnz_out(i) for i in range(function.n_out())]
+        if buffers is None:
+            buffers = [np.zeros(n) for n in sizes]
+        elif len(buffers) != len(sizes) or any(
+                b.dtype != np.float64 or not b.flags.c_contiguous or b.size != n
+                for b, n in zip(buffers, sizes, strict=False)):
+            raise ValueError(f"{name}: buffers must be {len(sizes)} C-contiguous float64 "
+                             f"arrays of sizes {sizes}")
+        self.inputs = {function.name_in(i): buffers[i] for i in range(n_in)}
+        self.outputs = {function.name_out(i): buffers[n_in + i]
                         for i in range(function.n_out())}
         sizes = [ctypes.c_longlong() if int_size == 8 else ctypes.c_int() for _ in range(4)]
         work = getattr(lib, f"{name}_work")
@@ -191,8 +203,16 @@ class CompiledLibrary:
         except ValueError:  # no HPIPM in this library
             stats = None
         int_size = getattr(self._lib, f"{name}_casadi_int_size")()  # named after the file
-        self.functions = {f.name(): CompiledFunction(self._lib, f, lock, stats, int_size)
-                          for f in functions}
+        self._make = lambda f, buffers=None: CompiledFunction(self._lib, f, lock, stats,
+                                                              int_size, buffers)
+        self._by_name = {f.name(): f for f in functions}
+        self.functions = {f.name(): self._make(f) for f in functions}
+
+    def bind(self, name: str, buffers: list[np.ndarray]) -> CompiledFunction:
+        """Another instance of function `name` on the caller's arrays (inputs then outputs,
+        see CompiledFunction): its own work arrays, so several users of one library (the
+        plants of a sweep process) keep their own state."""
+        return self._make(self._by_name[name], buffers)
 
 
 class ScalarFunction:

@@ -196,29 +196,45 @@ def wheel_loads(ax, ay, k: CarConstants):
     m, g, h, L = k.mass_kg, k.gravity, k.cog_height_m, k.wheelbase_m
     front = m * (g * k.b_m - ax * h) / L
     rear = m * (g * k.a_m + ax * h) / L
-    lateral = m * ay * h / k.track_width_m
+    # (m h) a_y, (c_rr r_w) F_z below: the order CasADi's constant folding gives a baked
+    # car, so that the parametric car (symbolic_car) computes the same numbers
+    lateral = (m * h) * ay / k.track_width_m
     df, dr = k.front_roll_share * lateral, (1.0 - k.front_roll_share) * lateral
     loads = ca.vertcat(0.5 * front - df, 0.5 * front + df, 0.5 * rear - dr, 0.5 * rear + dr)
     return ca.fmax(loads, 0.0)
 
 
+def per_wheel(front, rear):
+    """(front, front, rear, rear) as a column: a DM of floats (a baked car) or an SX of the
+    parameter symbols (symbolic_car), the same graph either way."""
+    return ca.vertcat(front, front, rear, rear)
+
+
+def _load_factor(fz, k: CarConstants):
+    """mu_i / mu of each wheel: the linear load sensitivity."""
+    fz0 = per_wheel(k.nominal_wheel_load_front_n, k.nominal_wheel_load_rear_n)
+    return 1.0 - k.load_sensitivity * (fz / fz0 - 1.0)
+
+
 def friction_coefficients(fz, k: CarConstants):
-    fz0 = ca.DM([k.nominal_wheel_load_front_n] * 2 + [k.nominal_wheel_load_rear_n] * 2)
-    mu = ca.DM([k.mu_front] * 2 + [k.mu_rear] * 2)
-    return mu * (1.0 - k.load_sensitivity * (fz / fz0 - 1.0))
+    return per_wheel(k.mu_front, k.mu_rear) * _load_factor(fz, k)
 
 
 def tyre_forces(kappa, tana, fz, k: CarConstants):
     """(F_x, F_y, mu_i) per wheel in the wheel frames from the transient slips."""
-    mu = friction_coefficients(fz, k)
-    c_alpha = ca.DM([k.cornering_coeff_front] * 2 + [k.cornering_coeff_rear] * 2)
+    peak, factor = per_wheel(k.mu_front, k.mu_rear), _load_factor(fz, k)
+    mu = peak * factor
+    c_alpha = per_wheel(k.cornering_coeff_front, k.cornering_coeff_rear)
     den = ca.fmax(1.0 + kappa, MIN_SLIP_DENOMINATOR)
     sx, sy = kappa / den, tana / den
     s = ca.fmax(ca.sqrt(sx * sx + sy * sy), MIN_SLIP_NORM)
     d = mu * fz
-    fx0 = magic_formula(s, k.slip_stiffness_coeff / (k.longitudinal_c * mu), k.longitudinal_c,
-                        k.longitudinal_e)
-    fy0 = magic_formula(s, c_alpha / (k.lateral_c * mu), k.lateral_c, k.lateral_e)
+    # C mu_i as (C mu) x factor: what constant folding makes of C (mu x factor) for a
+    # baked car (see symbolic_car)
+    fx0 = magic_formula(s, k.slip_stiffness_coeff / ((k.longitudinal_c * peak) * factor),
+                        k.longitudinal_c, k.longitudinal_e)
+    fy0 = magic_formula(s, c_alpha / ((k.lateral_c * peak) * factor), k.lateral_c,
+                        k.lateral_e)
     return d * fx0 * sx / s, d * fy0 * sy / s, mu
 
 
@@ -232,7 +248,7 @@ def relaxation_lengths(kappa, tana, fz, k: CarConstants):
     past the peak the slope is negative and MIN_RELAXATION_SHARE applies.
     """
     fx, fy, _ = tyre_forces(kappa, tana, fz, k)
-    c_alpha = ca.DM([k.cornering_coeff_front] * 2 + [k.cornering_coeff_rear] * 2)
+    c_alpha = per_wheel(k.cornering_coeff_front, k.cornering_coeff_rear)
     slope_x = ca.diag(ca.jacobian(fx, kappa))
     slope_y = ca.diag(ca.jacobian(fy, tana))
     # K at the wheel's load; a lifted wheel (F_z = 0) has no slope and takes the minimum
@@ -246,8 +262,8 @@ def relaxation_lengths(kappa, tana, fz, k: CarConstants):
 def hub_velocities(vx, vy, r, steer, k: CarConstants):
     """(v_x, v_y) of each hub in its wheel frame."""
     xs, ys = wheel_positions(k)
-    vxh = vx - r * ca.DM(ys)
-    vyh = vy + r * ca.DM(xs)
+    vxh = vx - r * ca.vertcat(*ys)
+    vyh = vy + r * ca.vertcat(*xs)
     c, s = ca.cos(steer), ca.sin(steer)
     return c * vxh + s * vyh, -s * vxh + c * vyh
 
@@ -258,8 +274,14 @@ def _steer_vector(delta, k: CarConstants):
 
 
 # --- the step -------------------------------------------------------------------------
-def step_function(k: CarConstants, dt: float) -> ca.Function:
-    """x_next = f(x, [delta_target, throttle]) for one step of dt."""
+def _exp(v):
+    """exp of a constant (math, a baked car) or of a parameter expression (CasADi)."""
+    return ca.exp(v) if isinstance(v, ca.SX) else math.exp(v)
+
+
+def step_function(k: CarConstants, dt: float, p: ca.SX | None = None) -> ca.Function:
+    """x_next = f(x, [delta_target, throttle]) for one step of dt; with p (symbolic_car)
+    the car's constants are the third input, f(x, u, p)."""
     x = ca.SX.sym("x", NX)
     u = ca.SX.sym("u", 2)
     X, Y, psi, vx, vy, r = (x[i] for i in range(6))
@@ -271,7 +293,7 @@ def step_function(k: CarConstants, dt: float) -> ca.Function:
     # held input over the step)
     max_change = k.steer_rate_radps * dt
     delta_rl = delta_rl + ca.fmin(ca.fmax(target - delta_rl, -max_change), max_change)
-    delta = delta + (1.0 - math.exp(-dt / k.steer_time_constant_s)) * (delta_rl - delta)
+    delta = delta + (1.0 - _exp(-dt / k.steer_time_constant_s)) * (delta_rl - delta)
     steer = _steer_vector(delta, k)
 
     fz = wheel_loads(ax_f, ay_f, k)
@@ -290,7 +312,7 @@ def step_function(k: CarConstants, dt: float) -> ca.Function:
     motor_speed = k.motor.gear_ratio * 0.5 * (omega[2] + omega[3])
     carrier_torque = k.motor.gear_ratio * k.motor_scale * k.motor.motor_torque_nm(
         throttle, motor_speed)
-    roll = k.rolling_resistance * fz * rw * ca.tanh(omega * rw / ROLLING_RESISTANCE_SPEED_MPS)
+    roll = (k.rolling_resistance * rw) * fz * ca.tanh(omega * rw / ROLLING_RESISTANCE_SPEED_MPS)
     q = -fx * rw - roll
     j = k.wheel_inertia_kgm2
     mean_rear = (q[2] + q[3] + carrier_torque) / (2.0 * j + k.carrier_inertia_kgm2)
@@ -305,7 +327,7 @@ def step_function(k: CarConstants, dt: float) -> ca.Function:
     speed = ca.sqrt(vx * vx + vy * vy)
     ax = (ca.sum1(fxb) - k.drag_k * speed * vx) / k.mass_kg
     ay = (ca.sum1(fyb) - k.drag_k * speed * vy) / k.mass_kg
-    mz = ca.dot(ca.DM(xs), fyb) - ca.dot(ca.DM(ys), fxb)
+    mz = ca.dot(ca.vertcat(*xs), fyb) - ca.dot(ca.vertcat(*ys), fxb)
     r_new = r + dt * mz / k.yaw_inertia_kgm2
     # the frame's rotation over the step applied exactly (explicit Euler on the r x v
     # terms would add kinetic energy)
@@ -319,18 +341,23 @@ def step_function(k: CarConstants, dt: float) -> ca.Function:
     psi = psi + dt * r_new
 
     tau = k.load_filter_time_constant_s
-    gain = 1.0 - math.exp(-dt / tau) if tau > 0 else 1.0
+    if isinstance(tau, ca.SX):  # tau = 0: -dt / 0 = -inf, exp 0, gain 1 (no filter)
+        gain = ca.if_else(tau > 0, 1.0 - ca.exp(-dt / ca.fmax(tau, 1e-300)), 1.0)
+    else:
+        gain = 1.0 - math.exp(-dt / tau) if tau > 0 else 1.0
     ax_f = ax_f + gain * (ax - ax_f)
     ay_f = ay_f + gain * (ay - ay_f)
 
     x_next = ca.vertcat(X, Y, psi, vx_new, vy_new, r_new, omega, kappa, tana,
                         delta_rl, delta, ax_f, ay_f)
-    return ca.Function("double_track_step", [x, u], [x_next], ["x", "u"], ["x_next"])
+    return ca.Function("double_track_step", [x, u, *_params(p)], [x_next],
+                       ["x", "u", *_param_names(p)], ["x_next"])
 
 
-def wheel_function(k: CarConstants) -> ca.Function:
+def wheel_function(k: CarConstants, p: ca.SX | None = None) -> ca.Function:
     """x -> per-wheel [kinematic slip ratio, kinematic slip angle, F_z, F_x, F_y, mu_i]
-    (4 x 6) at the state x: the forces of its transient slips and filtered loads."""
+    (4 x 6) at the state x: the forces of its transient slips and filtered loads (with
+    p: (x, p) -> the same)."""
     x = ca.SX.sym("x", NX)
     steer = _steer_vector(x[IX["delta"]], k)
     fz = wheel_loads(x[IX["ax_f"]], x[IX["ay_f"]], k)
@@ -341,4 +368,34 @@ def wheel_function(k: CarConstants) -> ca.Function:
     slip_angle = -ca.atan2(vyw, ca.fabs(vxw))
     fx, fy, mu = tyre_forces(x[10:14], x[14:18], fz, k)
     out = ca.horzcat(slip_ratio, slip_angle, fz, fx, fy, mu)
-    return ca.Function("double_track_wheels", [x], [out], ["x"], ["wheels"])
+    return ca.Function("double_track_wheels", [x, *_params(p)], [out],
+                       ["x", *_param_names(p)], ["wheels"])
+
+
+# --- the car's constants as a parameter vector ---------------------------------------
+#: CarConstants' numbers in the order of the parameter vector (the motor map stays an
+#: expression of its MotorParams: it is the same for every perturbed car)
+PARAMETER_FIELDS = tuple(f.name for f in dataclasses.fields(CarConstants) if f.name != "motor")
+
+
+def symbolic_car(motor: MotorParams) -> tuple[CarConstants, ca.SX]:
+    """A CarConstants whose numbers are the entries of a symbol p (PARAMETER_FIELDS): the
+    functions built from it take p as an input, so one compiled library serves every
+    perturbed car (parameters(car) gives p). Same expressions as a baked car; only the
+    constant folding differs (tests/test_double_track_stepping.py: within 1e-12)."""
+    p = ca.SX.sym("car", len(PARAMETER_FIELDS))
+    k = CarConstants(motor=motor, **{name: p[i] for i, name in enumerate(PARAMETER_FIELDS)})
+    return k, p
+
+
+def parameters(k: CarConstants) -> list[float]:
+    """The parameter vector of a car (symbolic_car's p)."""
+    return [float(getattr(k, name)) for name in PARAMETER_FIELDS]
+
+
+def _params(p) -> list:  # the extra input of a parametric function, none for a baked one
+    return [] if p is None else [p]
+
+
+def _param_names(p) -> list[str]:
+    return [] if p is None else ["car"]

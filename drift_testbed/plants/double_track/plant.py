@@ -1,9 +1,12 @@
 """DoubleTrackPlant: the model of model.py stepped through compiled CasADi Functions.
 
 The per-step maths is one SX Function (all four wheels and the integrator step);
-ten steps are fused with mapaccum, which is how the closed loop calls the plant
-(100 Hz controller, 1 kHz plant). Both are evaluated through Function.buffer()
-on preallocated numpy arrays, so a 10-step call costs one Python call.
+ten steps are fused into one graph, which is how the closed loop calls the plant
+(100 Hz controller, 1 kHz plant). The car's constants are a parameter vector of
+those functions (stepping.py), so every car, perturbed or not, uses the same compiled
+C library (or, without a C compiler, CasADi's virtual machine on the same functions:
+the same numbers), called on preallocated numpy arrays: a 10-step call costs one
+Python call.
 """
 
 from __future__ import annotations
@@ -19,12 +22,12 @@ from controller.errors import ConfigError, StateError
 from controller.vehicle import MotorParams, VehicleParams
 from drift_testbed.plants.api import PlanarState, Plant, PlantCapabilities, WheelData
 from drift_testbed.plants.common import FrictionStep, after_friction_step, finite_command
-from drift_testbed.plants.double_track import model
+from drift_testbed.plants.double_track import model, stepping
 from drift_testbed.plants.double_track.params import DoubleTrackPlantParams
+from drift_testbed.plants.double_track.stepping import CHUNK
 from drift_testbed.plants.sensors import DelayedNoisySensor
 from drift_testbed.plants.timing import scripted_real_time_factor
 
-CHUNK = 10  # plant steps fused into one call (a controller sample at 100 Hz / 1 kHz)
 # Beyond these the model is outside what it describes (the motor stops producing torque
 # at 61 m/s; 100 m/s is the scenario schema's speed bound).
 MAX_SPEED_MPS = 100.0
@@ -95,16 +98,23 @@ class DoubleTrackPlant(Plant):
         self.reset(PlanarState(speed_mps=0.0))
 
     def _model(self, car: model.CarConstants) -> tuple:
-        """The compiled functions of one car, bound to the plant's buffers."""
-        step_fn = model.step_function(car, self.timestep_s)
-        # expanded to one SX graph: ~20 % cheaper per call than the mapaccum loop (measured)
-        chunk_fn = step_fn.mapaccum("double_track_chunk", CHUNK).expand()
-        return (car,
-                _Buffered(step_fn, [self._x, self._u], [self._x1]),
-                _Buffered(chunk_fn, [self._x, self._uk], [self._xk]),
-                _Buffered(model.wheel_function(car), [self._x], [self._w]),
-                _Buffered(_reset_function(car), [self._reset_in], [self._reset_out]),
-                _Buffered(_check_function(car), [self._x], [self._health]))
+        """The functions of one car (its parameter vector), bound to the plant's buffers:
+        compiled, or CasADi's virtual machine on the same functions without a compiler."""
+        p = np.array(model.parameters(car))
+        io = {stepping.STEP: [self._x, self._u, p, self._x1],
+              stepping.MANY: [self._x, self._uk, p, self._xk],
+              stepping.WHEELS: [self._x, p, self._w],
+              stepping.RESET: [self._reset_in, p, self._reset_out],
+              stepping.CHECKS: [self._x, p, self._health]}
+        lib = stepping.library(self.timestep_s, car.motor)
+        if lib is not None:
+            bound = [lib.bind(name, [a.reshape(-1) for a in arrays])
+                     for name, arrays in io.items()]
+        else:
+            fns = stepping.functions(self.timestep_s, car.motor)
+            bound = [_Buffered(fns[name], arrays[:-1], arrays[-1:])
+                     for name, arrays in io.items()]
+        return (car, *bound)
 
     def _use_model(self, i: int) -> None:
         (self.car, self._one, self._many, self._wheels, self._reset,
@@ -265,29 +275,6 @@ class DoubleTrackPlant(Plant):
                              f"{MAX_WHEEL_SURFACE_SPEED_MPS:g} m/s at t = {t:.3f} s")
         raise StateError(f"double-track plant: a wheel load left the load-sensitivity "
                          f"model's range (mu_i = {mu_share:.2f} x mu) at t = {t:.3f} s")
-
-
-def _check_function(k: model.CarConstants) -> ca.Function:
-    """x -> [sum of x (finite iff every entry is), speed, largest wheel surface speed,
-    smallest mu_i / mu of its axle]."""
-    x = ca.SX.sym("x", model.NX)
-    fz = model.wheel_loads(x[model.IX["ax_f"]], x[model.IX["ay_f"]], k)
-    mu = model.friction_coefficients(fz, k) / ca.DM([k.mu_front] * 2 + [k.mu_rear] * 2)
-    spin = ca.mmax(ca.fabs(x[6:10])) * k.wheel_radius_m
-    out = ca.vertcat(ca.sum1(x), ca.sqrt(x[3] ** 2 + x[4] ** 2), spin, ca.mmin(mu))
-    return ca.Function("double_track_checks", [x], [out])
-
-
-def _reset_function(k: model.CarConstants) -> ca.Function:
-    """(vx, vy, r, delta) -> per wheel [omega, kappa', tan(alpha')] (4 x 3) of the steady
-    motion: wheels rolling, tyres relaxed to the kinematic slips."""
-    v = ca.SX.sym("v", 4)
-    steer = model._steer_vector(v[3], k)
-    vxw, vyw = model.hub_velocities(v[0], v[1], v[2], steer, k)
-    omega = vxw / k.wheel_radius_m
-    tana = -vyw / ca.fmax(ca.fabs(vxw), k.v_min_mps)
-    out = ca.horzcat(omega, ca.DM.zeros(4), tana)
-    return ca.Function("double_track_reset", [v], [out])
 
 
 def plant_real_time_factor(duration_s: float = 10.0,
