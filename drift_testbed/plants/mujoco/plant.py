@@ -100,6 +100,7 @@ class MujocoPlant(Plant):
 
         self._chassis = m.body(CHASSIS).id
         self._cog_local = np.array(m.site("cog").pos)
+        self._cog_local_floats = self._cog_local.tolist()
         self._steer_act = [m.actuator(f"{c}_steer").id for c in FRONT]
         self._steer_qpos = [m.jnt_qposadr[m.joint(f"{c}_steer").id] for c in FRONT]
         self._steer_act_state = [m.actuator_actadr[i] for i in self._steer_act]
@@ -141,6 +142,8 @@ class MujocoPlant(Plant):
         self._contacts = ContactCounter(m, self.data)
         self.tyre: TyreSchedule | None = None
         self._warnings = np.zeros_like(self._warning_count())  # none allowed while settling
+        self._warning_total = 0
+        self._warning_numbers = self.data.warning.number  # a view into the MjData
         self._settle()
         if self.params.tyre == "calibrated":
             self.tyre = TyreSchedule(m, self.data, self.rolling_radius_m)
@@ -254,6 +257,7 @@ class MujocoPlant(Plant):
             cs.ST_DELAY_HEAD]] = delta, delta, 0.0, 0.0, 0.0
         self._delay_ring[:] = delta
         self._warnings = self._warning_count()
+        self._warning_total = int(self._warnings.sum())
         self._sensor.reset(self._truth())
         self._contacts.reset()
         if self.tyre is not None:
@@ -352,20 +356,32 @@ class MujocoPlant(Plant):
                                               w[2] * c[0] - w[0] * c[2],
                                               w[0] * c[1] - w[1] * c[0]]), omega
 
-    def _kinematics(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """_body_velocity() of the current state, computed once per state: the loop asks
-        for it up to five times a sample (measure, speed, sideslip, position, heading).
-        The state changes in step() and reset() (the version) or by MuJoCo calls from
-        outside, which advance the time."""
-        key = (self._version, float(self.data.time))
+    def _kinematics(self) -> tuple[np.ndarray, float, float, float]:
+        """(rotation, body-frame CoG vx, vy, yaw rate) of the current state, computed once
+        per state: the loop asks for it up to five times a sample (measure, speed,
+        sideslip, position, heading). The state changes in step() and reset() (the
+        version) or by MuJoCo calls from outside, which advance the time. The velocity
+        is _body_velocity()'s in Python floats: rot^T v as numpy's product of a transposed
+        3 x 3 sums it (the same bits, tests/test_fast_paths.py), at ~4 us instead of
+        ~15 us of numpy calls on 3-vectors."""
+        d = self.data
+        key = (self._version, float(d.time))
         if self._kinematics_key != key:
-            self._kinematics_value = self._body_velocity()
+            rot = _quat_mat(d.qpos[3:7])
+            r = rot.ravel().tolist()
+            q0, q1, q2, w0, w1, w2 = d.qvel[0:6].tolist()
+            c0, c1, c2 = self._cog_local_floats
+            vx = (r[0] * q0 + r[3] * q1 + r[6] * q2) + (w1 * c2 - w2 * c1)
+            vy = (r[1] * q0 + r[4] * q1 + r[7] * q2) + (w2 * c0 - w0 * c2)
+            self._kinematics_value = (rot, vx, vy, w2)
             self._kinematics_key = key
         return self._kinematics_value
 
     def _truth(self, quat=None, qvel=None) -> np.ndarray:
-        _, v, omega = (self._kinematics() if quat is None else
-                       self._body_velocity(quat, qvel))
+        if quat is None:
+            _, vx, vy, r = self._kinematics()
+            return np.array([math.hypot(vx, vy), math.atan2(vy, vx), r])
+        _, v, omega = self._body_velocity(quat, qvel)
         return np.array([math.hypot(v[0], v[1]), math.atan2(v[1], v[0]), omega[2]])
 
     def _truth_rows(self, rows: np.ndarray) -> np.ndarray:
@@ -384,12 +400,12 @@ class MujocoPlant(Plant):
                                             strict=True)])
 
     def speed_mps(self) -> float:
-        _, v, _ = self._kinematics()
-        return math.hypot(v[0], v[1])
+        _, vx, vy, _ = self._kinematics()
+        return math.hypot(vx, vy)
 
     def sideslip_rad(self) -> float:
-        _, v, _ = self._kinematics()
-        return math.atan2(v[1], v[0])
+        _, vx, vy, _ = self._kinematics()
+        return math.atan2(vy, vx)
 
     def yaw_rate_radps(self) -> float:
         return float(self.data.qvel[5])
@@ -457,7 +473,7 @@ class MujocoPlant(Plant):
         # numpy's per-call cost (~1 us an operation) is the whole cost. The operations are
         # the per-wheel formulas' (np.linalg.norm of a 2-vector is sqrt(x x + y y), a
         # 3 x 3 product its sums in order): the same numbers bit for bit
-        # (tests/test_mujoco_stepping.py)
+        # (tests/test_fast_paths.py)
         xmat = d.site_xmat[self._hub_sites].tolist()
         vel = self._hub_velocity
         for k, site in enumerate(self._hub_site):
@@ -549,10 +565,11 @@ class MujocoPlant(Plant):
 
     def _check(self, where: str) -> None:
         d = self.data
-        # the common case in two reductions: no new warning, every entry finite (a sum
-        # is finite iff they all are, or it overflowed: then the full test below decides)
-        if d.warning.number.sum() == self._warnings.sum() and math.isfinite(
-                d.qpos.sum() + d.qvel.sum() + d.act.sum()):
+        # the common case in two sums: no new warning, every entry finite (a sum is
+        # finite iff they all are, or it overflowed: then the full test below decides);
+        # Python's sum of the lists: numpy's reduction costs ~3 us on arrays this small
+        if sum(self._warning_numbers.tolist()) == self._warning_total and math.isfinite(
+                sum(d.qpos.tolist()) + sum(d.qvel.tolist()) + sum(d.act.tolist())):
             return
         counts = self._warning_count()
         new = np.nonzero(counts > self._warnings)[0]
