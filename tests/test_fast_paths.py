@@ -32,7 +32,12 @@ def test_bench_decomposition_accounts_for_the_loop_and_leaves_the_run_unchanged(
              "archive_wheel_data_s", "loop_glue_s", "outputs_s")
     assert all(r[k] >= 0 for k in parts), r
     inside = sum(r[k] for k in parts[:6])
-    assert abs(inside - r["closed_loop_s"]) < 1e-6 * max(1.0, r["closed_loop_s"])
+    # the parts add up to the loop (each less what its timers cost; the loop glue is the
+    # remainder, 0 if the timers' calibration took off a little too much)
+    assert abs(inside - r["closed_loop_s"]) < 1e-6 * max(1.0, r["closed_loop_s"]) or (
+        r["loop_glue_s"] == 0.0 and inside > r["closed_loop_s"])
+    assert 0 < r["timer_in_window_us"] and 0 < r["timer_outside_window_us"]
+    assert r["closed_loop_s"] <= r["closed_loop_timed_s"]
     assert r["closed_loop_over_parts"] >= 1.0
     plain = run_drift(load("paper-drift", ["duration_s=5.5"], plant="double-track"))
     for key in ("sim_duration_s", "activated_at_s", "max_abs_sideslip_rad"):

@@ -13,7 +13,7 @@ from drift_testbed.progress import Progress
 
 # what each closed-loop entry means (drift_testbed/bench/closed_loop.py has the details)
 CLOSED_LOOP_ROWS = (
-    ("closed_loop_s", "closed loop (CPU time of the loop)"),
+    ("closed_loop_s", "closed loop (CPU time, less the timers)"),
     ("physics_s", "  physics"),
     ("plant_python_s", "  plant Python"),
     ("nmpc_compiled_s", "  NMPC compiled call"),
