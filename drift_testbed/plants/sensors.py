@@ -31,6 +31,7 @@ class DelayedNoisySensor:
         self.latency_steps = int(round(params.latency_s / timestep_s))
         self._std = np.array([params.noise_speed_mps, params.noise_sideslip_rad,
                               params.noise_yaw_rate_radps])
+        self._noisy = bool(self._std.any())  # once: read() runs every sample
         self._seed = seed
         self._rng = np.random.default_rng(self._seed)
         self._fifo: collections.deque = collections.deque(maxlen=self.latency_steps + 1)
@@ -54,6 +55,6 @@ class DelayedNoisySensor:
     def read(self, truth: np.ndarray) -> np.ndarray:
         """What the controller measures now: the delayed sample (or truth) plus noise."""
         y = self._fifo[0].copy() if self.delayed else np.array(truth, dtype=float)
-        if self._std.any():
+        if self._noisy:
             y += self._rng.normal(0.0, 1.0, 3) * self._std
         return y
