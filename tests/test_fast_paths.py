@@ -26,7 +26,8 @@ def test_bench_decomposition_accounts_for_the_loop_and_leaves_the_run_unchanged(
     from drift_testbed.experiments.drift import run_drift
     from drift_testbed.scenario import load
 
-    r = bench_closed_loop("double-track", duration_s=5.5, figures=False)
+    r = bench_closed_loop("double-track", duration_s=5.5, figures=True)  # figures: `bench` does
+    assert r["figures_s"] > 0
     assert r["termination"] == "completed" and r["nmpc_solves"] > 0
     parts = ("physics_s", "plant_python_s", "nmpc_compiled_s", "controller_python_s",
              "archive_wheel_data_s", "loop_glue_s", "outputs_s")

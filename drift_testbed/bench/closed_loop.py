@@ -223,7 +223,7 @@ def bench_closed_loop(plant_name: str, scenario: str = "paper-drift",
             from drift_testbed.viz.plots import drift_figures
 
             t0 = CLOCK()
-            drift_figures(Path(tmp), sc, result.recorder, m["plant"])
+            drift_figures(Path(tmp), sc, result.recorder, m)
             figures_s = CLOCK() - t0
     parts = (phys_s or 0.0) + nmpc_s
     return {
