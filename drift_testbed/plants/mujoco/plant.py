@@ -525,7 +525,7 @@ class MujocoPlant(Plant):
                         continue
                     touching[k] = True
                     mujoco.mj_contactForce(m, d, i, f6)
-                    f0, f1, f2 = f6[0], f6[1], f6[2]
+                    f0, f1, f2 = f6[:3].tolist()
                     c = frames[i]  # row-major 3 x 3: world = c^T f, written as its sums
                     w = [f0 * c[0] + f1 * c[3] + f2 * c[6], f0 * c[1] + f1 * c[4] + f2 * c[7],
                          f0 * c[2] + f1 * c[5] + f2 * c[8]]
