@@ -100,15 +100,20 @@ class MujocoPlant(Plant):
 
         self._chassis = m.body(CHASSIS).id
         self._cog_local = np.array(m.site("cog").pos)
+        self._cog_local_floats = self._cog_local.tolist()
         self._steer_act = [m.actuator(f"{c}_steer").id for c in FRONT]
         self._steer_qpos = [m.jnt_qposadr[m.joint(f"{c}_steer").id] for c in FRONT]
         self._steer_act_state = [m.actuator_actadr[i] for i in self._steer_act]
         self._motor_act = m.actuator("motor").id
         self._gear = float(m.actuator_gear[self._motor_act, 0])
         self._spin_dof = [m.jnt_dofadr[m.joint(f"{c}_spin").id] for c in CORNERS]
+        self._spin_dofs = np.array(self._spin_dof)
         self._susp_qpos = [m.jnt_qposadr[m.joint(f"{c}_suspension").id] for c in CORNERS]
         self._hub_site = [m.site(f"{c}_hub").id for c in CORNERS]
-        self._pair_geom = {m.geom(f"{c}_tyre").id: k for k, c in enumerate(CORNERS)}
+        self._hub_sites = np.array(self._hub_site)
+        self._hub_velocity = np.zeros((4, 6))
+        self._geom_tyre = {m.geom(f"{c}_tyre").id: k for k, c in enumerate(CORNERS)}
+        self._contact_force = np.zeros(6)
         up = {c: np.array(m.body_pos[m.body(f"{c}_upright").id]) for c in CORNERS}
         self.wheelbase_m = float(
             np.mean([up[c][0] for c in FRONT]) - np.mean([up[c][0] for c in REAR])
@@ -137,6 +142,8 @@ class MujocoPlant(Plant):
         self._contacts = ContactCounter(m, self.data)
         self.tyre: TyreSchedule | None = None
         self._warnings = np.zeros_like(self._warning_count())  # none allowed while settling
+        self._warning_total = 0
+        self._warning_numbers = self.data.warning.number  # a view into the MjData
         self._settle()
         if self.params.tyre == "calibrated":
             self.tyre = TyreSchedule(m, self.data, self.rolling_radius_m)
@@ -196,6 +203,7 @@ class MujocoPlant(Plant):
         # Rolling radius = hub height over the road when loaded (tyre deflection ~1 mm).
         wheel_z = [d.xpos[m.body(f"{c}_wheel").id][2] for c in CORNERS]
         self.rolling_radius_m = np.array(wheel_z)
+        self._rolling_radius = self.rolling_radius_m.tolist()
         self._settled_loads = self._normal_loads()
         self._settled_cog_z = float(d.site("cog").xpos[2])
 
@@ -249,6 +257,7 @@ class MujocoPlant(Plant):
             cs.ST_DELAY_HEAD]] = delta, delta, 0.0, 0.0, 0.0
         self._delay_ring[:] = delta
         self._warnings = self._warning_count()
+        self._warning_total = int(self._warnings.sum())
         self._sensor.reset(self._truth())
         self._contacts.reset()
         if self.tyre is not None:
@@ -347,20 +356,32 @@ class MujocoPlant(Plant):
                                               w[2] * c[0] - w[0] * c[2],
                                               w[0] * c[1] - w[1] * c[0]]), omega
 
-    def _kinematics(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """_body_velocity() of the current state, computed once per state: the loop asks
-        for it up to five times a sample (measure, speed, sideslip, position, heading).
-        The state changes in step() and reset() (the version) or by MuJoCo calls from
-        outside, which advance the time."""
-        key = (self._version, float(self.data.time))
+    def _kinematics(self) -> tuple[np.ndarray, float, float, float]:
+        """(rotation, body-frame CoG vx, vy, yaw rate) of the current state, computed once
+        per state: the loop asks for it up to five times a sample (measure, speed,
+        sideslip, position, heading). The state changes in step() and reset() (the
+        version) or by MuJoCo calls from outside, which advance the time. The velocity
+        is _body_velocity()'s in Python floats: rot^T v as numpy's product of a transposed
+        3 x 3 sums it (the same bits, tests/test_fast_paths.py), at ~4 us instead of
+        ~15 us of numpy calls on 3-vectors."""
+        d = self.data
+        key = (self._version, float(d.time))
         if self._kinematics_key != key:
-            self._kinematics_value = self._body_velocity()
+            rot = _quat_mat(d.qpos[3:7])
+            r = rot.ravel().tolist()
+            q0, q1, q2, w0, w1, w2 = d.qvel[0:6].tolist()
+            c0, c1, c2 = self._cog_local_floats
+            vx = (r[0] * q0 + r[3] * q1 + r[6] * q2) + (w1 * c2 - w2 * c1)
+            vy = (r[1] * q0 + r[4] * q1 + r[7] * q2) + (w2 * c0 - w0 * c2)
+            self._kinematics_value = (rot, vx, vy, w2)
             self._kinematics_key = key
         return self._kinematics_value
 
     def _truth(self, quat=None, qvel=None) -> np.ndarray:
-        _, v, omega = (self._kinematics() if quat is None else
-                       self._body_velocity(quat, qvel))
+        if quat is None:
+            _, vx, vy, r = self._kinematics()
+            return np.array([math.hypot(vx, vy), math.atan2(vy, vx), r])
+        _, v, omega = self._body_velocity(quat, qvel)
         return np.array([math.hypot(v[0], v[1]), math.atan2(v[1], v[0]), omega[2]])
 
     def _truth_rows(self, rows: np.ndarray) -> np.ndarray:
@@ -379,12 +400,12 @@ class MujocoPlant(Plant):
                                             strict=True)])
 
     def speed_mps(self) -> float:
-        _, v, _ = self._kinematics()
-        return math.hypot(v[0], v[1])
+        _, vx, vy, _ = self._kinematics()
+        return math.hypot(vx, vy)
 
     def sideslip_rad(self) -> float:
-        _, v, _ = self._kinematics()
-        return math.atan2(v[1], v[0])
+        _, vx, vy, _ = self._kinematics()
+        return math.atan2(vy, vx)
 
     def yaw_rate_radps(self) -> float:
         return float(self.data.qvel[5])
@@ -448,25 +469,37 @@ class MujocoPlant(Plant):
             getattr(d, name)[:] = getattr(src, name)
         d.time = src.time
         mujoco.mj_forward(m, d)
-        res = np.zeros(6)
-        kappa, alpha, heading = np.zeros(4), np.zeros(4), np.zeros((4, 2))
-        for k in range(4):
-            x_axis = d.site_xmat[self._hub_site[k]].reshape(3, 3)[:2, 0]
-            heading[k] = x_axis / np.linalg.norm(x_axis)
-            mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_SITE, self._hub_site[k], res, 0)
-            hx, hy = heading[k]
-            vx = res[3] * hx + res[4] * hy
-            vy = -res[3] * hy + res[4] * hx
-            spin = d.qvel[self._spin_dof[k]] * self.rolling_radius_m[k]
-            kappa[k] = (spin - vx) / max(abs(vx), 0.5)
-            alpha[k] = -math.atan2(vy, abs(vx))
+        # Python floats over the four wheels and the few contacts: on arrays this small
+        # numpy's per-call cost (~1 us an operation) is the whole cost. The operations are
+        # the per-wheel formulas' (np.linalg.norm of a 2-vector is sqrt(x x + y y), a
+        # 3 x 3 product its sums in order): the same numbers bit for bit
+        # (tests/test_fast_paths.py)
+        xmat = d.site_xmat[self._hub_sites].tolist()
+        vel = self._hub_velocity
+        for k, site in enumerate(self._hub_site):
+            mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_SITE, site, vel[k], 0)
+        spins = d.qvel[self._spin_dofs].tolist()
+        heading, kappa, alpha = [], [], []
+        for xm, v, spin, radius in zip(xmat, vel.tolist(), spins, self._rolling_radius,
+                                       strict=True):
+            ax, ay = xm[0], xm[3]  # the hub frame's x axis on the road plane
+            norm = math.sqrt(ax * ax + ay * ay)
+            hx, hy = ax / norm, ay / norm
+            heading.append((hx, hy))
+            vx = v[3] * hx + v[4] * hy
+            vy = -v[3] * hy + v[4] * hx
+            kappa.append((spin * radius - vx) / max(abs(vx), 0.5))
+            alpha.append(-math.atan2(vy, abs(vx)))
         world, touching = self._tyre_contacts(d, world_frame=True)
-        hx, hy = heading[:, 0], heading[:, 1]
+        fx, fy = [], []
+        for (hx, hy), (wx, wy, _) in zip(heading, world.tolist(), strict=True):
+            fx.append(hx * wx + hy * wy)
+            fy.append(-hy * wx + hx * wy)
         return WheelData(
             names=CORNERS, axles=("front", "front", "rear", "rear"),
-            slip_ratio=kappa, slip_angle_rad=alpha, normal_load_n=world[:, 2],
-            longitudinal_force_n=hx * world[:, 0] + hy * world[:, 1],
-            lateral_force_n=-hy * world[:, 0] + hx * world[:, 1], in_contact=touching)
+            slip_ratio=np.array(kappa), slip_angle_rad=np.array(alpha),
+            normal_load_n=world[:, 2], longitudinal_force_n=np.array(fx),
+            lateral_force_n=np.array(fy), in_contact=touching)
 
     def tyre_forces_body(self) -> np.ndarray:
         """Road force on each tyre (rows fl, fr, rl, rr) in the chassis frame, N."""
@@ -476,22 +509,36 @@ class MujocoPlant(Plant):
                        ) -> tuple[np.ndarray, np.ndarray]:
         """(road force on each tyre (4, 3) in the chassis (or world) frame, tyre in contact)."""
         m = self.model
-        rot = np.eye(3) if world_frame else _quat_mat(d.qpos[3:7])
-        out = np.zeros((4, 3))
+        out = [[0.0, 0.0, 0.0] for _ in range(4)]
         touching = np.zeros(4, bool)
-        f6 = np.zeros(6)
-        for i in range(d.ncon):
-            con = d.contact[i]
-            for side in (0, 1):
-                k = self._pair_geom.get(int(con.geom[side]))
-                if k is None:
-                    continue
-                touching[k] = True
-                mujoco.mj_contactForce(m, d, i, f6)
-                world = con.frame.reshape(3, 3).T @ f6[:3]
-                # the contact force acts on geom[1] along +normal, and on geom[0] opposite
-                out[k] += rot.T @ (world if side == 1 else -world)
-        return out, touching
+        n = d.ncon
+        if n:
+            # the contacts as lists: no MjContact object per contact
+            geoms, frames = d.contact.geom.tolist(), d.contact.frame.tolist()
+            rot_t = None if world_frame else _quat_mat(d.qpos[3:7]).T
+            f6 = self._contact_force
+            tyre_of = self._geom_tyre
+            for i in range(n):
+                for side in (0, 1):
+                    k = tyre_of.get(geoms[i][side])
+                    if k is None:
+                        continue
+                    touching[k] = True
+                    mujoco.mj_contactForce(m, d, i, f6)
+                    f0, f1, f2 = f6[:3].tolist()
+                    c = frames[i]  # row-major 3 x 3: world = c^T f, written as its sums
+                    w = [f0 * c[0] + f1 * c[3] + f2 * c[6], f0 * c[1] + f1 * c[4] + f2 * c[7],
+                         f0 * c[2] + f1 * c[5] + f2 * c[8]]
+                    # the contact force acts on geom[1] along +normal, on geom[0] opposite
+                    if side == 0:
+                        w = [-x for x in w]
+                    if rot_t is not None:
+                        w = (rot_t @ np.array(w)).tolist()
+                    acc = out[k]
+                    acc[0] += w[0]
+                    acc[1] += w[1]
+                    acc[2] += w[2]
+        return np.array(out), touching
 
     def _normal_loads(self) -> np.ndarray:
         return self.tyre_forces_body()[:, 2]
@@ -518,10 +565,11 @@ class MujocoPlant(Plant):
 
     def _check(self, where: str) -> None:
         d = self.data
-        # the common case in two reductions: no new warning, every entry finite (a sum
-        # is finite iff they all are, or it overflowed: then the full test below decides)
-        if d.warning.number.sum() == self._warnings.sum() and math.isfinite(
-                d.qpos.sum() + d.qvel.sum() + d.act.sum()):
+        # the common case in two sums: no new warning, every entry finite (a sum is
+        # finite iff they all are, or it overflowed: then the full test below decides);
+        # Python's sum of the lists: numpy's reduction costs ~3 us on arrays this small
+        if sum(self._warning_numbers.tolist()) == self._warning_total and math.isfinite(
+                sum(d.qpos.tolist()) + sum(d.qvel.tolist()) + sum(d.act.tolist())):
             return
         counts = self._warning_count()
         new = np.nonzero(counts > self._warnings)[0]
