@@ -57,10 +57,6 @@ class MotorParams:
         require_range(self, "wheel_radius_m", 0.05, 2.0, unit="m",
                       why="a wheel of 5 cm is a toy's; the wheel force divides by it")
 
-    @property
-    def peak_wheel_force_n(self) -> float:
-        return self.peak_torque_nm * self.gear_ratio / self.wheel_radius_m
-
     def motor_torque_nm(self, throttle_pct, motor_speed_radps):
         """Motor torque for a throttle in % (works on floats and CasADi symbols)."""
         w = ca.fabs(motor_speed_radps)

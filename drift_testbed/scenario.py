@@ -253,10 +253,6 @@ class Scenario:
     task: Task  # what the run is for and when it succeeds (drift_testbed.tasks)
 
     @property
-    def controller_rate_hz(self) -> float:
-        return 1.0 / self.nmpc.sample_time_s
-
-    @property
     def plant_spec(self):
         return get_plant_spec(self.plant_name)
 
@@ -422,10 +418,6 @@ def switch_note(plant_name: str, dropped: list[str]) -> str:
     """What `--plant NAME` tells the user about the fields switch_plant dropped."""
     return (f"--plant {plant_name}: dropped [plant] fields it does not model: "
             f"{', '.join(dropped)}")
-
-
-def parse_scenario_text(text: str, source: str) -> dict:
-    return parse_toml(text, source)
 
 
 def read_scenario_file(path: Path) -> dict:

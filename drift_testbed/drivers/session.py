@@ -17,7 +17,7 @@ from pathlib import Path
 
 from controller.errors import ConfigError
 from drift_testbed import scenario as scenario_mod
-from drift_testbed.config import apply_overrides
+from drift_testbed.config import apply_overrides, parse_toml
 from drift_testbed.controllers.registry import build_controller
 from drift_testbed.drivers.live import (
     KEY_HELP,
@@ -167,7 +167,7 @@ def _drive(data: dict, sc, source_name: str, spec: InputSpec, out: Path, *,
     # the file to write must load (it is the drive's record): the same text, parsed as
     # scenario.load would read it from the file
     rec_sc = scenario_mod.scenario_from_dict(
-        scenario_mod.parse_scenario_text(recorded_text, str(recorded_path)), str(recorded_path))
+        parse_toml(recorded_text, str(recorded_path)), str(recorded_path))
     metrics = score_run(rec_sc, loop, plant)
     metrics["drive"] = {"input": spec.label, "ended_by": driver.ended_by,
                         "base_scenario": source_name, "recorded_scenario": RECORDED_FILE,

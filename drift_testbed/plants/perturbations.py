@@ -25,11 +25,13 @@ Meaning (the value maps to `plant.<field>=value` unless stated):
 - payload_kg: payload at the CoG, mapped to mass_scale = 1 + value / 1937 kg.
 - yaw_inertia: whole-car I_zz x value, on top of mass.
 - cog_shift_m: CoG moved forward (+) / rearward (-); axle loads and lever arms follow.
-- cog_height_m: CoG height at rest, i.e. load transfer, which the single-track model
-  ignores (MuJoCo only: the single-track plant has no height).
+- cog_height_m: CoG height at rest, i.e. load transfer (the plants with a height:
+  MuJoCo, double-track, CommonRoad). The controller's model transfers load to the rear
+  axle when its own vehicle.cog_height_m > 0, so an oracle run tells it the height.
 - motor_torque: the throttle -> motor torque map x value (weaker or stronger motor).
-- steering_bandwidth_hz: corner frequency of the steering actuator (MuJoCo only).
-- steering_delay_s: pure delay of the steering command (MuJoCo only).
+- steering_bandwidth_hz: corner frequency of the steering actuator, and
+- steering_delay_s: pure delay of the steering command (the plants with a steer-by-wire
+  actuator: MuJoCo, double-track, CommonRoad).
 - noise_speed_mps, noise_sideslip_rad, noise_yaw_rate_radps: std of white noise on
   the V, beta, r the controller measures.
 - latency_s: age of the V, beta, r samples the controller gets.
@@ -215,15 +217,3 @@ def oracle_overrides(params: dict, spec, vehicle) -> list[str]:
                 # carries it, so the plant's factor goes back to its nominal value
                 untold += p.overrides(p.nominal)
     return [f"vehicle.{k}={v!r}" for k, v in told.items()] + untold
-
-
-def table_markdown(specs) -> str:
-    """The perturbation catalogue as Markdown with the plants (PlantSpecs) supporting each."""
-    lines = ["| name | key | unit | nominal | default range | plants | meaning |",
-             "| --- | --- | --- | --- | --- | --- | --- |"]
-    for p in PERTURBATIONS.values():
-        lo, hi = p.default_range
-        plants = ", ".join(s.name for s in specs if p.name in s.supported_perturbations())
-        lines.append(f"| {p.name} | plant.{p.key} | {p.unit} | {p.nominal:g} | "
-                     f"{lo:g}..{hi:g} | {plants or '-'} | {p.meaning} |")
-    return "\n".join(lines)

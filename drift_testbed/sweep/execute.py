@@ -29,7 +29,7 @@ def execute_run(task: dict) -> dict:
     scenario task's verdict (metrics.json "verdict"). Top-level so pools and Dask pickle
     it by reference.
     """
-    from drift_testbed.experiments.drift import run_drift
+    from drift_testbed.experiments.drift import run_drift, write_drift_outputs
 
     out: dict = {"run_id": task["run_id"], "files": {}, "metrics": None, "error": ""}
     with tempfile.TemporaryDirectory(prefix="drift-sweep-") as tmp:
@@ -46,7 +46,7 @@ def execute_run(task: dict) -> dict:
                 # Ctrl-C reached the worker: this run is unfinished and must not be kept.
                 out["interrupted"] = True
                 return out
-            write_run_outputs(tmp / "out", sc, result, plots=task["plots"])
+            write_drift_outputs(tmp / "out", sc, result, plots=task["plots"])
             metrics = result.metrics
         except Exception as exc:  # noqa: BLE001 - a failing run is a result, not a crash
             out["error"] = f"{type(exc).__name__}: {exc}".splitlines()[0][:300]
@@ -67,10 +67,10 @@ def execute_run(task: dict) -> dict:
 def build_scenario(text: str, source: str, overrides: list[str], plant: str | None = None):
     """A sweep run's scenario from the scenario text, its overrides and an optional plant
     switch (the same in the parent, which checks every run up front, and in workers)."""
-    from drift_testbed.config import apply_overrides
-    from drift_testbed.scenario import parse_scenario_text, scenario_from_dict, switch_plant
+    from drift_testbed.config import apply_overrides, parse_toml
+    from drift_testbed.scenario import scenario_from_dict, switch_plant
 
-    data = parse_scenario_text(text, source)
+    data = parse_toml(text, source)
     if plant is not None:
         data, _ = switch_plant(data, plant)
     return scenario_from_dict(apply_overrides(data, overrides), source)
@@ -88,12 +88,6 @@ def _recording_observer(path: Path):
         print(f"sweep: warning: no recording for {path.parent.name}: {exc}", file=sys.stderr)
         return None
 
-
-def write_run_outputs(out: Path, scenario, result, plots: bool) -> None:
-    """write_drift_outputs, figures optional (they cost ~1 s a run)."""
-    from drift_testbed.experiments.drift import write_drift_outputs
-
-    write_drift_outputs(out, scenario, result, plots=plots)
 
 def recording_available() -> bool:
     # drift_testbed.viz.rerun imports without rerun-sdk (it loads rerun lazily): ask it

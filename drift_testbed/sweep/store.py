@@ -11,7 +11,6 @@ the store each time. Sweeps and populations share it.
 
 from __future__ import annotations
 
-import csv
 import dataclasses
 import os
 import shutil
@@ -153,8 +152,3 @@ def write_csv(path: Path, rows: list[dict], cols: list[str]) -> None:
     """rows as CSV with columns cols (None as an empty cell), replacing path atomically
     so that an interrupted write never leaves half a table."""
     write_csv_rows(path, rows, cols)
-
-
-def read_results_csv(path: Path) -> list[dict]:
-    with open(path, newline="") as fh:
-        return list(csv.DictReader(fh))

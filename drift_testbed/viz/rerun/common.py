@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Callable, Iterable
+from collections.abc import Callable
 
 import numpy as np
 
@@ -151,9 +151,3 @@ def to_float(value) -> float:
         return float(value)
     except (TypeError, ValueError):
         return math.nan
-
-
-def series_paths() -> Iterable[str]:
-    """Entity paths of the per-sample time series (one row per controller sample)."""
-    return [s.path for s in SERIES]
-
