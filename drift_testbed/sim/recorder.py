@@ -44,9 +44,6 @@ class Recorder:
     def column(self, name: str) -> np.ndarray:
         return self._data[: self.rows, self._index[name]]
 
-    def as_dict(self) -> dict[str, np.ndarray]:
-        return {c: self.column(c) for c in self.columns}
-
     def write_csv(self, path: Path) -> None:
         """Write all rows; NaN is written as an empty cell."""
         with open(path, "w", newline="") as fh:
