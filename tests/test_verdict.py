@@ -13,10 +13,10 @@ import pytest
 from controller.errors import ConfigError
 from controller.supervisor import SupervisorSettings
 from drift_testbed import cli
+from drift_testbed.events import Termination
 from drift_testbed.experiments import metrics as m
 from drift_testbed.experiments.matrix import cell_of
 from drift_testbed.scenario import DriverTable, load
-from drift_testbed.sim.events import Termination
 from drift_testbed.sim.loop import LOOP_COLUMNS, LoopResult
 from drift_testbed.sim.recorder import Recorder
 from drift_testbed.sweep.execute import execute_run

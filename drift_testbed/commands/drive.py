@@ -116,9 +116,9 @@ def _rerun(args):
 
 
 def report(res) -> int:
+    from drift_testbed.events import Termination
     from drift_testbed.experiments.drift import run_health
     from drift_testbed.sim import interrupt
-    from drift_testbed.sim.events import Termination
 
     m = res.metrics
     rt = m["drive"]["realtime"]

@@ -17,7 +17,7 @@ import math
 
 import numpy as np
 
-from drift_testbed.sim.events import Event
+from drift_testbed.events import Event
 
 
 @dataclasses.dataclass(frozen=True)

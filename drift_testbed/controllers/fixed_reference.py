@@ -10,7 +10,7 @@ from controller.nmpc import RtiNmpc
 from drift_testbed.controllers.api import Controller, ControlOutput
 from drift_testbed.controllers.assisted import SOLVER_COLUMNS, qp_failure_event, solver_log
 from drift_testbed.controllers.integrator import CommandIntegrator
-from drift_testbed.sim.events import Event, EventKind, Level
+from drift_testbed.events import Event, EventKind, Level
 
 
 class FixedReferenceNmpc(Controller):

@@ -21,6 +21,7 @@ from controller.equilibrium import drift_equilibrium
 from controller.errors import ConfigError
 from controller.nmpc import RtiNmpc
 from drift_testbed.controllers.fixed_reference import FixedReferenceNmpc
+from drift_testbed.events import Termination
 from drift_testbed.experiments.metrics import nmpc_summary
 from drift_testbed.experiments.run_folder import RunFolderWriter
 from drift_testbed.folder_lock import lock_output_folder
@@ -28,7 +29,6 @@ from drift_testbed.outputs import json_text
 from drift_testbed.plants.api import PlanarState
 from drift_testbed.scenario import Scenario
 from drift_testbed.sim import interrupt
-from drift_testbed.sim.events import Termination
 from drift_testbed.sim.loop import run_closed_loop
 from drift_testbed.sim.observer import RunInfo
 from drift_testbed.sim.recorder import Recorder

@@ -16,6 +16,7 @@ import numpy as np
 
 from drift_testbed.controllers.registry import build_controller
 from drift_testbed.drivers import ScriptedDriver
+from drift_testbed.events import Termination
 from drift_testbed.experiments.run_folder import RunFolderWriter
 from drift_testbed.folder_lock import lock_output_folder
 from drift_testbed.outputs import json_text
@@ -23,7 +24,6 @@ from drift_testbed.plants.api import PlanarState
 from drift_testbed.scenario import Scenario
 from drift_testbed.sim import interrupt
 from drift_testbed.sim.archive import StateArchive
-from drift_testbed.sim.events import Termination
 from drift_testbed.sim.loop import run_closed_loop
 from drift_testbed.sim.observer import ObserverGroup, RunInfo, RunObserver
 from drift_testbed.sim.recorder import Recorder

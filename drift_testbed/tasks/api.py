@@ -23,7 +23,7 @@ import math
 import operator
 from collections.abc import Callable
 
-from drift_testbed.sim.events import Event, EventKind, Level
+from drift_testbed.events import Event, EventKind, Level
 
 # A run "spun out" when the plant's true |beta| passed this while the car moved faster
 # than SPIN_MIN_SPEED_MPS: 1 rad (57 deg) is well past any drift the driver can request

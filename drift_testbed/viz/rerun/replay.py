@@ -19,9 +19,9 @@ import numpy as np
 
 from controller.errors import ConfigError
 from drift_testbed.controllers.api import ControlOutput
+from drift_testbed.events import Event, EventKind, Level
 from drift_testbed.plants.api import PlantCapabilities, WheelData
 from drift_testbed.sim.archive import WHEEL_FIELDS
-from drift_testbed.sim.events import Event, EventKind, Level
 from drift_testbed.sim.observer import RunInfo
 from drift_testbed.viz.rerun.common import (
     DEFAULT_FLUSH_EVERY,

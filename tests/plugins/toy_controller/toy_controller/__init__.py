@@ -19,7 +19,7 @@ constraints, no friction adaptation; `drift-testbed score` measures how it compa
 with the NMPC.
 
 It uses only public interfaces: drift_testbed.controllers (Controller, ControlOutput,
-ControllerSpec), drift_testbed.sim.events (Event), and the controller package's model,
+ControllerSpec), drift_testbed.events (Event), and the controller package's model,
 equilibrium solver and supervisor.
 """
 
@@ -36,7 +36,7 @@ from controller.equilibrium import EquilibriumSolver, in_domain
 from controller.model import planar_dynamics
 from controller.supervisor import Mode, Supervisor, blend
 from drift_testbed.controllers import Controller, ControllerSpec, ControlOutput
-from drift_testbed.sim.events import Event, EventKind, Level
+from drift_testbed.events import Event, EventKind, Level
 
 # the `mode` column's codes, as README "Outputs of a drift run" defines them (the
 # metrics read activation and handover from it)

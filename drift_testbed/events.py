@@ -1,7 +1,8 @@
 """Typed outcomes of a run: what happened (events) and why it ended (termination).
 
 Sweeps, the Rerun log and exit codes read these fields, never the event text, so
-rewording a message changes nothing but the message.
+rewording a message changes nothing but the message. A module of its own below sim,
+controllers and tasks: all three report events, and the loop (sim) runs the other two.
 """
 
 from __future__ import annotations
