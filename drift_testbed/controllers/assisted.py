@@ -25,7 +25,7 @@ from controller.supervisor import Mode, Supervisor, blend
 from drift_testbed.controllers.api import Controller, ControlOutput, DriverInput
 from drift_testbed.controllers.integrator import CommandIntegrator
 from drift_testbed.controllers.registry import ControllerSpec
-from drift_testbed.sim.events import Event, EventKind, Level
+from drift_testbed.events import Event, EventKind, Level
 
 MODE_CODE = {Mode.DRIVER: 0.0, Mode.ACTIVE: 1.0, Mode.HANDOVER: 2.0}
 # the solver columns every NMPC-based controller logs (fixed_reference.py too)

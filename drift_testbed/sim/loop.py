@@ -21,8 +21,8 @@ import numpy as np
 
 from controller.errors import ConfigError, StateError
 from drift_testbed.controllers.api import Controller
+from drift_testbed.events import Event, EventKind, Level, Termination
 from drift_testbed.plants.api import Plant
-from drift_testbed.sim.events import Event, EventKind, Level, Termination
 from drift_testbed.sim.interrupt import SigintFlag, interrupt_text
 from drift_testbed.sim.observer import RunInfo, RunObserver
 from drift_testbed.sim.recorder import Recorder

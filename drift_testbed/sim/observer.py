@@ -37,7 +37,7 @@ class RunObserver:
         """
 
     def on_event(self, event) -> None:
-        """A drift_testbed.sim.events.Event: activation, deactivation, QP failures, the
+        """A drift_testbed.events.Event: activation, deactivation, QP failures, the
         run's end by spin-out, plant stop, abort or interruption."""
 
     def on_result(self, metrics: dict) -> None:
