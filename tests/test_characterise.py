@@ -15,7 +15,7 @@ from controller.vehicle import VehicleParams
 from drift_testbed.characterise.report import characterise, parse_plant
 from drift_testbed.characterise.tyres import fiala_force, fit_cornering_stiffness
 from drift_testbed.cli import main
-from drift_testbed.experiments.metrics import yaw_rate_roughness
+from drift_testbed.tasks.metrics import yaw_rate_roughness
 
 TABLE_I = VehicleParams()
 FIELDS = ["cornering_stiffness_front_npr", "cornering_stiffness_rear_npr",

@@ -42,8 +42,8 @@ from drift_testbed.drivers.live import (
 )
 from drift_testbed.drivers.recording import InputRecorder, dump_toml
 from drift_testbed.drivers.session import drive, parse_input
-from drift_testbed.experiments.metrics import request_spans, steady_steering_spans
 from drift_testbed.scenario import DriverTable, load, scenario_from_dict
+from drift_testbed.tasks.metrics import request_spans, steady_steering_spans
 
 DATA = Path(__file__).parent / "data"
 SHORT = DATA / "short-drift.toml"

@@ -20,7 +20,7 @@ import pytest
 
 from controller.errors import ConfigError
 from drift_testbed import cli
-from drift_testbed.experiments.run_folder import MARKER, read_run_folder
+from drift_testbed.run_folder import MARKER, read_run_folder
 
 SHORT = Path(__file__).parent / "data" / "short-drift.toml"
 # jit off: no C compile in these children (a file-size limit would stop the compiler)
@@ -36,7 +36,7 @@ import contextlib, os, signal, sys
 from pathlib import Path
 point, sig, count, out = sys.argv[1], getattr(signal, sys.argv[2]), int(sys.argv[3]), sys.argv[4]
 from drift_testbed import cli
-from drift_testbed.experiments import run_folder
+from drift_testbed import run_folder
 
 def hit():
     for _ in range(count):

@@ -17,8 +17,8 @@ from drift_testbed.commands.args import output_file, output_folder
 from drift_testbed.commands.plant_check import _speeds
 from drift_testbed.config import build, parse_toml
 from drift_testbed.controllers.assisted import _EquilibriumCache
-from drift_testbed.experiments.run_folder import record_folder
 from drift_testbed.plants import get_plant_spec
+from drift_testbed.run_folder import record_folder
 from drift_testbed.scenario import read_scenario_file, scenario_from_dict, switch_plant
 from drift_testbed.sweep.plan import Vary, expand_all
 

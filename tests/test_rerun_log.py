@@ -15,9 +15,9 @@ import pytest
 from controller.errors import ConfigError
 from drift_testbed import cli
 from drift_testbed.controllers.api import ControlOutput
-from drift_testbed.experiments.run_folder import record_folder
 from drift_testbed.plants.api import PlanarState
 from drift_testbed.plants.mujoco.plant import MujocoPlant
+from drift_testbed.run_folder import record_folder
 from drift_testbed.sim.loop import LOOP_COLUMNS
 from drift_testbed.sim.observer import RunInfo
 from drift_testbed.viz.rerun import common as rerun_common

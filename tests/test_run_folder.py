@@ -1,4 +1,4 @@
-"""A run folder is complete or visibly incomplete (drift_testbed.experiments.run_folder):
+"""A run folder is complete or visibly incomplete (drift_testbed.run_folder):
 every reader refuses a folder without a complete record, or with a file cut or changed
 after the run, in one line; a write that fails (full disk, read-only folder) says which
 file, why and what was kept, and leaves nothing a reader takes as complete. One writer
@@ -16,16 +16,15 @@ import numpy as np
 import pytest
 
 from controller.errors import ConfigError
-from drift_testbed import cli
-from drift_testbed.experiments import run_folder
-from drift_testbed.experiments.run_folder import (
+from drift_testbed import cli, run_folder
+from drift_testbed.folder_lock import LOCK_NAME, lock_output_folder
+from drift_testbed.run_folder import (
     MARKER,
     STAGE_PREFIX,
     open_run_folder,
     read_run_folder,
     record_folder,
 )
-from drift_testbed.folder_lock import LOCK_NAME, lock_output_folder
 
 SHORT = Path(__file__).parent / "data" / "short-drift.toml"
 # the nominal plant, the controller at work, 0.3 s: a whole run folder in a few seconds

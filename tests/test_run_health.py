@@ -13,9 +13,9 @@ import pytest
 
 from controller.errors import StateError
 from drift_testbed import cli
-from drift_testbed.experiments.run_folder import record_folder
 from drift_testbed.plants import registry
 from drift_testbed.plants.single_track import SingleTrackPlant
+from drift_testbed.run_folder import record_folder
 
 SHORT = Path(__file__).parent / "data" / "short-drift.toml"
 

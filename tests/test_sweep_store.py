@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from drift_testbed import cli
-from drift_testbed.experiments.run_folder import MARKER
+from drift_testbed.run_folder import MARKER
 from drift_testbed.sweep.plan import RunPlan
 from drift_testbed.sweep.store import (
     DETERMINISTIC_COLUMNS,

@@ -14,13 +14,13 @@ from controller.errors import ConfigError
 from controller.supervisor import SupervisorSettings
 from drift_testbed import cli
 from drift_testbed.events import Termination
-from drift_testbed.experiments import metrics as m
 from drift_testbed.experiments.matrix import cell_of
 from drift_testbed.scenario import DriverTable, load
 from drift_testbed.sim.loop import LOOP_COLUMNS, LoopResult
 from drift_testbed.sim.recorder import Recorder
 from drift_testbed.sweep.execute import execute_run
 from drift_testbed.tasks import DRIFT, QUIET, Criterion, DriftThresholds
+from drift_testbed.tasks import metrics as m
 from drift_testbed.tasks.registry import get_task_spec
 
 DATA = Path(__file__).parent / "data"

@@ -39,7 +39,7 @@ def register(sub) -> None:
 
 def _from_run(run_dir: Path, at: float) -> tuple[dict, bool]:
     """(the row at `at`, whether the run was interrupted) of a complete run folder."""
-    from drift_testbed.experiments.run_folder import (
+    from drift_testbed.run_folder import (
         interrupted_note,
         open_run_folder,
         read_metrics,

@@ -20,7 +20,7 @@ def register(sub) -> None:
 
 
 def main(args) -> int:
-    from drift_testbed.experiments.run_folder import (
+    from drift_testbed.run_folder import (
         interrupted_note,
         open_run_folder,
         read_json_object,

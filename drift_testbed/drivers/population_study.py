@@ -26,7 +26,6 @@ from controller.errors import ConfigError
 from drift_testbed.config import read_text_file
 from drift_testbed.controllers.registry import get_controller_spec
 from drift_testbed.drivers.population import DriverModel, draw_driver
-from drift_testbed.experiments.metrics import SETTLING_S, request_spans, scored_windows
 from drift_testbed.folder_lock import lock_output_folder
 from drift_testbed.outputs import OutputError, describe_os_error, write_json, write_text
 from drift_testbed.stats import wilson_interval
@@ -34,6 +33,7 @@ from drift_testbed.sweep.execute import build_scenario
 from drift_testbed.sweep.plan import MAX_RUNS, RunPlan, run_id_of
 from drift_testbed.sweep.run import execute_tasks
 from drift_testbed.sweep.store import StoredRun, scan_store, write_csv
+from drift_testbed.tasks.metrics import SETTLING_S, request_spans, scored_windows
 
 # Each driver is two runs; a sweep's run bound applies to the runs.
 MAX_DRIVERS = MAX_RUNS // 2

@@ -22,17 +22,17 @@ from controller.errors import ConfigError
 from controller.nmpc import RtiNmpc
 from drift_testbed.controllers.fixed_reference import FixedReferenceNmpc
 from drift_testbed.events import Termination
-from drift_testbed.experiments.metrics import nmpc_summary
-from drift_testbed.experiments.run_folder import RunFolderWriter
 from drift_testbed.folder_lock import lock_output_folder
 from drift_testbed.outputs import json_text
 from drift_testbed.plants.api import PlanarState
+from drift_testbed.run_folder import RunFolderWriter
 from drift_testbed.scenario import Scenario
 from drift_testbed.sim import interrupt
 from drift_testbed.sim.loop import run_closed_loop
 from drift_testbed.sim.observer import RunInfo
 from drift_testbed.sim.recorder import Recorder
 from drift_testbed.stats import timing_summary
+from drift_testbed.tasks.metrics import nmpc_summary
 
 
 @dataclasses.dataclass
@@ -140,7 +140,7 @@ def convergence_metrics(scenario: Scenario, runs: list, eq, wall: float) -> dict
 def write_convergence_outputs(out: Path, scenario, runs, metrics: dict,
                               plots: bool = True) -> list[Path]:
     """metrics.json, timeseries.csv (one block per initial state) and (unless
-    plots=False) convergence.png, as a complete run folder (experiments.run_folder)."""
+    plots=False) convergence.png, as a complete run folder (drift_testbed.run_folder)."""
     with RunFolderWriter(out, "convergence") as w:
         w.write_bytes("metrics.json", json_text(metrics).encode())
         with w.file("timeseries.csv") as path, open(path, "w", newline="") as fh:

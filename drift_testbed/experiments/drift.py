@@ -17,10 +17,10 @@ import numpy as np
 from drift_testbed.controllers.registry import build_controller
 from drift_testbed.drivers import ScriptedDriver
 from drift_testbed.events import Termination
-from drift_testbed.experiments.run_folder import RunFolderWriter
 from drift_testbed.folder_lock import lock_output_folder
 from drift_testbed.outputs import json_text
 from drift_testbed.plants.api import PlanarState
+from drift_testbed.run_folder import RunFolderWriter
 from drift_testbed.scenario import Scenario
 from drift_testbed.sim import interrupt
 from drift_testbed.sim.archive import StateArchive
@@ -101,7 +101,7 @@ def write_drift_outputs(out: Path, scenario: Scenario, result: DriftResult,
                         plots: bool = True, extra_files: dict[str, bytes] | None = None) -> None:
     """timeseries.csv, metrics.json, states.npz, plant.json, `extra_files` (a drive's
     drive.toml) and (unless plots=False) the figures, as a complete run folder
-    (experiments.run_folder: each file renamed into place, complete.json last)."""
+    (drift_testbed.run_folder: each file renamed into place, complete.json last)."""
     rec = result.recorder
     arrays = {"time_s": rec.column("time_s"), "x_m": rec.column("x_m"),
               "y_m": rec.column("y_m"), "heading_rad": rec.column("heading_rad"),

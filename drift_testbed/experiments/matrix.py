@@ -11,9 +11,9 @@ from pathlib import Path
 
 from controller.errors import ConfigError
 from drift_testbed.config import read_text_file
-from drift_testbed.experiments.run_folder import write_run_folder
 from drift_testbed.folder_lock import lock_output_folder
 from drift_testbed.outputs import OutputError, write_csv_rows, write_json, write_text
+from drift_testbed.run_folder import write_run_folder
 from drift_testbed.scenario import load, resolve
 from drift_testbed.sweep.execute import local_results
 from drift_testbed.tasks.api import verdict_of
@@ -91,7 +91,7 @@ def _run_cells(out: Path, tasks: list[dict], meta: dict, workers: int, progress)
         sc = meta[res["run_id"]]
         plant = res["run_id"].split("/", 1)[1]
         if res.get("files"):
-            # each cell a complete run folder (experiments.run_folder), replaced whole
+            # each cell a complete run folder (drift_testbed.run_folder), replaced whole
             m = res.get("metrics") or {}
             try:
                 write_run_folder(out / sc.name / plant, res["files"], kind="drift",

@@ -1,7 +1,7 @@
 """A sweep's store: DIR/runs/<id>/, each a complete run folder or absent; results.csv.
 
 Crash safety: each run's folder is written and flushed (fsync) in a hidden sibling and
-renamed into place (experiments.run_folder.write_run_folder), with complete.json
+renamed into place (drift_testbed.run_folder.write_run_folder), with complete.json
 listing every file's size and SHA-256 and run.json the sweep's record of the run. A
 resume (scan_store) reuses a stored run only if every file is whole and parses; a run
 that is not (a power loss, a disk that filled up, a file someone emptied) is rerun and
@@ -17,14 +17,14 @@ import shutil
 from pathlib import Path
 
 from controller.errors import ConfigError
-from drift_testbed.experiments.run_folder import (
+from drift_testbed.outputs import json_text, write_csv_rows
+from drift_testbed.run_folder import (
     MARKER,
     open_run_folder,
     read_json_object,
     read_metrics,
     write_run_folder,
 )
-from drift_testbed.outputs import json_text, write_csv_rows
 from drift_testbed.tasks.api import verdict_of
 from drift_testbed.tasks.drift import ROW_FIELDS, metrics_row
 

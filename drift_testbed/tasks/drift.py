@@ -27,7 +27,7 @@ import math
 import numpy as np
 
 from controller.validation import check_fields, require_range
-from drift_testbed.experiments import metrics as m
+from drift_testbed.tasks import metrics as m
 from drift_testbed.tasks.api import SPIN_MIN_SPEED_MPS, SPIN_SIDESLIP_RAD, Criterion, Task
 
 # terminations that are a result: the run's end, a spin, or a drive the driver ended

@@ -31,7 +31,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.ticker import AutoMinorLocator, MaxNLocator  # noqa: E402
 
-from drift_testbed.experiments.metrics import request_spans, scored_windows  # noqa: E402
+from drift_testbed.tasks.metrics import request_spans, scored_windows  # noqa: E402
 
 DPI = 110
 # streamlines per axis ~ 30 x density, cost ~ density^2: 1.0 shows the flow's structure

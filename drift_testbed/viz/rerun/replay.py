@@ -151,7 +151,7 @@ def _run_model(run_dir: Path, npz: dict, nq: int):
     run wrote one, else the default build of states.npz's model_name."""
     record = run_dir / "plant.json"
     if record.is_file():
-        from drift_testbed.experiments.run_folder import read_json_object
+        from drift_testbed.run_folder import read_json_object
 
         model = _model_from_record(read_json_object(record, "replay", "plant record"), record)
         if model is not None:
