@@ -13,7 +13,7 @@ from controller.errors import ConfigError
 from drift_testbed import cli
 from drift_testbed.commands.population import driver_model
 from drift_testbed.drivers.population import DriverModel, draw_driver
-from drift_testbed.drivers.population_study import MAX_DRIVERS, plan_population
+from drift_testbed.experiments.population import MAX_DRIVERS, plan_population
 from drift_testbed.scenario import load
 from drift_testbed.stats import wilson_interval
 

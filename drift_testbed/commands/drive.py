@@ -70,7 +70,7 @@ def register(sub) -> None:
 
 def main(args) -> int:
     from drift_testbed.drivers.live import PacingSettings
-    from drift_testbed.drivers.session import base_scenario_data, drive, parse_input
+    from drift_testbed.experiments.drive import base_scenario_data, drive, parse_input
 
     spec = parse_input(args.input)
     if spec.kind == "keyboard" and args.headless:

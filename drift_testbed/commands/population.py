@@ -31,7 +31,7 @@ from drift_testbed.scenario import MAX_SEED
 
 
 def register(sub) -> None:
-    from drift_testbed.drivers.population_study import MAX_DRIVERS
+    from drift_testbed.experiments.population import MAX_DRIVERS
 
     p = sub.add_parser(
         "population", help="a population of simulated drivers, assisted and unassisted: "
@@ -78,7 +78,7 @@ def driver_model(assignments: list[str]):
 
 
 def main(args) -> int:
-    from drift_testbed.drivers.population_study import run_population
+    from drift_testbed.experiments.population import run_population
     from drift_testbed.sim import interrupt
 
     check_workers(args)

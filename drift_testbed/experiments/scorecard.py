@@ -27,12 +27,12 @@ import numpy as np
 from controller.errors import ConfigError
 from drift_testbed.controllers.registry import get_controller_spec
 from drift_testbed.drivers.population import DriverModel
-from drift_testbed.drivers.population_study import (
+from drift_testbed.experiments.matrix import DEFAULT_SCENARIOS, ROAD_SCENARIOS, cell_of
+from drift_testbed.experiments.population import (
     collect_driver_rows,
     plan_population,
     summarise_population,
 )
-from drift_testbed.experiments.matrix import DEFAULT_SCENARIOS, ROAD_SCENARIOS, cell_of
 from drift_testbed.folder_lock import lock_output_folder
 from drift_testbed.outputs import write_json, write_text
 from drift_testbed.plants.registry import get_plant_spec

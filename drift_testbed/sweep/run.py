@@ -180,7 +180,7 @@ def execute_tasks(tasks: list[dict], plans_by_id: dict, runs_dir: Path, *,
                   on_stored: Callable[[dict], None] | None = None) -> tuple[list[str], bool]:
     """Execute tasks (execute_run on local processes or a Dask cluster) and store each
     finished run in runs_dir/<id>/ as it comes; returns (lost runs, interrupted). Ctrl-C
-    keeps what finished. Sweeps and populations (drift_testbed.drivers.population_study)
+    keeps what finished. Sweeps and populations (drift_testbed.experiments.population)
     share it."""
     lost: list[str] = []
     interrupted = False
