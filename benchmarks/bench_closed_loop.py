@@ -5,7 +5,7 @@
 
 import sys
 
-from drift_testbed.experiments.drift import run_drift
+from drift_testbed.runs.drift import run_drift
 from drift_testbed.scenario import load
 
 if __name__ == "__main__":

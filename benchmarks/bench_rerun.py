@@ -23,7 +23,7 @@ from pathlib import Path
 
 os.environ.setdefault("RERUN_ANALYTICS", "0")
 
-from drift_testbed.experiments.drift import run_drift  # noqa: E402
+from drift_testbed.runs.drift import run_drift  # noqa: E402
 from drift_testbed.scenario import load  # noqa: E402
 from drift_testbed.viz.rerun.observer import make_observer  # noqa: E402
 

@@ -106,8 +106,8 @@ def timing(settings: NmpcSettings, duration_s: float = 6.0) -> dict:
 
 
 def quality(overrides: dict) -> dict:
-    from drift_testbed.experiments.convergence import run_convergence
-    from drift_testbed.experiments.drift import run_drift
+    from drift_testbed.runs.convergence import run_convergence
+    from drift_testbed.runs.drift import run_drift
     from drift_testbed.scenario import load
 
     sets = [f"nmpc.{k}={v}" for k, v in overrides.items()]

@@ -31,7 +31,7 @@ PLANTS = ("single-track", "mujoco", "double-track", "commonroad")
 
 
 def one(plant: str, adaptation: bool, step_time: float, scale: float) -> dict:
-    from drift_testbed.experiments.drift import run_drift
+    from drift_testbed.runs.drift import run_drift
     from drift_testbed.scenario import load
 
     sets = [f"estimator.friction_adaptation={'true' if adaptation else 'false'}"]

@@ -6,7 +6,7 @@ Each scenario runs once per module (~1-15 s wall each at 5-15x real time).
 import numpy as np
 import pytest
 
-from drift_testbed.experiments.drift import run_drift
+from drift_testbed.runs.drift import run_drift
 from drift_testbed.scenario import load
 
 _RUNS = {}

@@ -41,7 +41,7 @@ from drift_testbed.drivers.live import (
     read_script,
 )
 from drift_testbed.drivers.recording import InputRecorder, dump_toml
-from drift_testbed.experiments.drive import drive, parse_input
+from drift_testbed.runs.drive import drive, parse_input
 from drift_testbed.scenario import DriverTable, load, scenario_from_dict
 from drift_testbed.tasks.metrics import request_spans, steady_steering_spans
 

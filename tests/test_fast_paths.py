@@ -21,7 +21,7 @@ def test_bench_decomposition_accounts_for_the_loop_and_leaves_the_run_unchanged(
     non-negative, the plant and controller parts fit in the loop's wall time, and the
     instrumented run gives the same trajectory as a plain one."""
     from drift_testbed.bench.closed_loop import bench_closed_loop
-    from drift_testbed.experiments.drift import run_drift
+    from drift_testbed.runs.drift import run_drift
     from drift_testbed.scenario import load
 
     r = bench_closed_loop("double-track", duration_s=5.5, figures=False)

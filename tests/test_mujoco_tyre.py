@@ -187,7 +187,7 @@ def test_legacy_tyre_reproduces_the_old_paper_drift():
     # rear load transfer: 0.0393 rad, 34.58 s; before the sliding
     # tyre: 0.0357 rad, 34.44 s; the old tuning: 0.0388 rad, 34.89 s), as tightly as
     # before: a change of the legacy car or of the controller shows here.
-    from drift_testbed.experiments.drift import run_drift
+    from drift_testbed.runs.drift import run_drift
     from drift_testbed.scenario import load
 
     m = run_drift(load("paper-drift", ['plant.tyre="legacy"'])).metrics

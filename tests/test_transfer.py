@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import pytest
 
-from drift_testbed.experiments.drift import run_drift
+from drift_testbed.runs.drift import run_drift
 from drift_testbed.scenario import load
 
 

@@ -70,7 +70,7 @@ def register(sub) -> None:
 
 def main(args) -> int:
     from drift_testbed.drivers.live import PacingSettings
-    from drift_testbed.experiments.drive import base_scenario_data, drive, parse_input
+    from drift_testbed.runs.drive import base_scenario_data, drive, parse_input
 
     spec = parse_input(args.input)
     if spec.kind == "keyboard" and args.headless:
@@ -117,7 +117,7 @@ def _rerun(args):
 
 def report(res) -> int:
     from drift_testbed.events import Termination
-    from drift_testbed.experiments.drift import run_health
+    from drift_testbed.runs.drift import run_health
     from drift_testbed.sim import interrupt
 
     m = res.metrics

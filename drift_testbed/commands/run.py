@@ -51,12 +51,12 @@ def main(args) -> int:
         args.record.parent.mkdir(parents=True, exist_ok=True)
     progress = Progress(f"run {sc.name}", enabled=not args.quiet)
     if sc.kind == "convergence":
-        from drift_testbed.experiments.convergence import run_convergence_scenario
+        from drift_testbed.runs.convergence import run_convergence_scenario
 
         return run_convergence_scenario(sc, out, progress,
                                         observer_factory=_observer_factory(args),
                                         plots=not args.no_plots)
-    from drift_testbed.experiments.drift import run_drift_scenario
+    from drift_testbed.runs.drift import run_drift_scenario
 
     return run_drift_scenario(sc, out, progress, observer=_observer(args, args.record),
                               plots=not args.no_plots)

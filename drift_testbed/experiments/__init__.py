@@ -1,4 +1,3 @@
-"""Experiments built on the closed loop: drift runs (drift.py, Sec. IV-B), convergence
-runs (convergence.py, Sec. IV-A), the cross-plant matrix (matrix.py) and the scorecard
-(scorecard.py). A run's measures are drift_testbed.tasks.metrics, its folder
-drift_testbed.run_folder."""
+"""Studies of many runs on the sweep engine (drift_testbed.sweep): the cross-plant
+matrix (matrix.py), the population of simulated drivers (population.py) and the
+scorecard (scorecard.py). One run is drift_testbed.runs."""

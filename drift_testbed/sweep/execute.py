@@ -29,7 +29,7 @@ def execute_run(task: dict) -> dict:
     scenario task's verdict (metrics.json "verdict"). Top-level so pools and Dask pickle
     it by reference.
     """
-    from drift_testbed.experiments.drift import run_drift, write_drift_outputs
+    from drift_testbed.runs.drift import run_drift, write_drift_outputs
 
     out: dict = {"run_id": task["run_id"], "files": {}, "metrics": None, "error": ""}
     with tempfile.TemporaryDirectory(prefix="drift-sweep-") as tmp:

@@ -80,7 +80,7 @@ class ConvergenceTask(Task):
         return m
 
     def metrics(self, scenario, result) -> dict:
-        """result: the experiment's metrics dict (drift_testbed.experiments.convergence),
+        """result: the experiment's metrics dict (drift_testbed.runs.convergence),
         whose runs carry time_to_converge_s and termination; returned as it is."""
         return dict(result)
 

@@ -32,7 +32,7 @@ from drift_testbed.drivers.live import (
 )
 from drift_testbed.drivers.recording import InputRecorder, dump_toml, recorded_scenario
 from drift_testbed.events import Termination
-from drift_testbed.experiments.drift import DriftResult, score_run, write_drift_outputs
+from drift_testbed.runs.drift import DriftResult, score_run, write_drift_outputs
 from drift_testbed.folder_lock import lock_output_folder
 from drift_testbed.plants.api import PlanarState
 from drift_testbed.sim.loop import run_closed_loop
