@@ -32,7 +32,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from drift_testbed.experiments.drift import run_drift, write_drift_outputs
+from drift_testbed.runs.drift import run_drift, write_drift_outputs
 from drift_testbed.scenario import load
 from drift_testbed.sim.observer import RunObserver
 

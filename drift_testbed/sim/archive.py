@@ -2,7 +2,7 @@
 
 StateArchive is an observer (drift_testbed.sim.observer) that keeps, every `every`-th
 controller sample (the Rerun scene rate by default), the controller's predicted plan
-and the plant's WheelData. drift_testbed.experiments.drift writes them into states.npz
+and the plant's WheelData. drift_testbed.runs.drift writes them into states.npz
 (`arrays()`), and drift_testbed.viz.rerun.replay draws them back. It only reads the
 plant (WheelData comes from a private copy of the state in the MuJoCo plant), so the run
 is unchanged.
