@@ -1,7 +1,8 @@
 """Calibration of the MuJoCo contact tyre: K per axle (car.xml <custom>) such that the
-quasi-steady axle cornering stiffness is the controller's (Table I).
+quasi-steady axle cornering stiffness is the controller's (Table I). A characterisation
+of the MuJoCo plant, so it lives here: characterise imports plants, never the reverse.
 
-    python -m drift_testbed.plants.mujoco.calibrate [--speed 20] [--model rwd_car]
+    python -m drift_testbed.characterise.calibrate_mujoco [--speed 20] [--model rwd_car]
 
 prints the numeric lines for car.xml and the static solreffriction for scene.xml.
 Re-run it after any change to the tyre pairs, the impratio or the car's masses.
@@ -15,7 +16,12 @@ import sys
 import mujoco
 import numpy as np
 
+from controller.vehicle import VehicleParams
+from drift_testbed.characterise.tyres import lateral_sweep
+from drift_testbed.plants.mujoco.params import MujocoPlantParams
+from drift_testbed.plants.mujoco.plant import MujocoPlant
 from drift_testbed.plants.mujoco.tyre import TyreConstants
+from drift_testbed.plants.mujoco.variants import build_model
 
 
 def calibrate(speed_mps: float = 20.0, iterations: int = 3, tolerance: float = 0.005,
@@ -26,11 +32,6 @@ def calibrate(speed_mps: float = 20.0, iterations: int = 3, tolerance: float = 0
     C is proportional to K (measured: C/K constant within 0.5 % for K 134-436 m/s^2),
     so each iteration rescales K by C_target / C_measured. Starts from the model's K.
     """
-    from controller.vehicle import VehicleParams
-    from drift_testbed.characterise.tyres import lateral_sweep
-    from drift_testbed.plants.mujoco.params import MujocoPlantParams
-    from drift_testbed.plants.mujoco.plant import MujocoPlant
-
     vp = VehicleParams()
     target = np.array([vp.front_cornering_stiffness_npr, vp.rear_cornering_stiffness_npr])
     plant = MujocoPlant(MujocoPlantParams(model=model))
@@ -53,7 +54,7 @@ def calibrate(speed_mps: float = 20.0, iterations: int = 3, tolerance: float = 0
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m drift_testbed.plants.mujoco.calibrate",
+    parser = argparse.ArgumentParser(prog="python -m drift_testbed.characterise.calibrate_mujoco",
                                      description="fit the tyre K per axle to the Table I "
                                      "cornering stiffness; prints the MJCF lines")
     parser.add_argument("--speed", type=float, default=20.0)
@@ -70,8 +71,6 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _compiled(model_name: str) -> mujoco.MjModel:
-    from drift_testbed.plants.mujoco.variants import build_model
-
     return build_model(model_name)
 
 
