@@ -10,8 +10,8 @@ speed V for a fixed b. Writing, before each step,
 
 into `model.pair_solreffriction[i, 1]` makes it constant: C_axle = c K_axle, with
 c set by the contact's inertia and regulariser, so K is calibrated once per axle
-against Table I (drift_testbed/plants/mujoco/calibrate.py, run as
-`python -m drift_testbed.plants.mujoco.calibrate`). v_min (2 m/s) keeps b finite at
+against Table I (drift_testbed/characterise/calibrate_mujoco.py, run as
+`python -m drift_testbed.characterise.calibrate_mujoco`). v_min (2 m/s) keeps b finite at
 rest; the s_max term only acts on a saturated tyre (slip above 0.3, the peak is at
 ~0.07) and bounds the separating acceleration of a fast-spinning wheel, which
 otherwise leaves the road on most steps. K, v_min and s_max live in the MJCF
