@@ -50,7 +50,7 @@ from drift_testbed.outputs import (
     fsync_file,
     json_text,
 )
-from drift_testbed.sim.interrupt import deferred_interrupts
+from drift_testbed.sim.interrupt import deferred_interrupts, interrupt_text
 
 MARKER = "complete.json"
 FORMAT = 1
@@ -283,8 +283,6 @@ class RunFolderWriter:
 def _reason(exc: BaseException, name: str | None) -> str:
     where = f" {name}" if name else ""
     if isinstance(exc, KeyboardInterrupt):
-        from drift_testbed.sim.interrupt import interrupt_text
-
         return f"{interrupt_text()} while writing{where}"
     if isinstance(exc, OutputError):
         return f"could not write {exc.path.name}: {exc.reason}"

@@ -32,8 +32,11 @@ from controller.errors import ConfigError
 from controller.vehicle import VehicleParams
 from drift_testbed.characterise import manoeuvres, tyres
 from drift_testbed.characterise.manoeuvres import Progress, quiet
+from drift_testbed.config import build, parse_override
+from drift_testbed.outputs import write_json
 from drift_testbed.plants.api import Plant
 from drift_testbed.plants.registry import get_plant_spec
+from drift_testbed.viz import pyplot
 
 STIFFNESS_SPEEDS_MPS = (8.0, 10.0, 20.0, 25.0, 30.0)
 PEAK_SPEED_MPS = 20.0
@@ -50,8 +53,6 @@ class Characterisation:
 
 def parse_plant(text: str, overrides: list[str] | None = None):
     """'NAME' or 'NAME:FIELD=VALUE,FIELD=VALUE' (+ `--set` items) -> (spec, params)."""
-    from drift_testbed.config import build, parse_override
-
     name, _, rest = text.partition(":")
     spec = get_plant_spec(name)
     values = {}
@@ -159,10 +160,7 @@ def plot_tyre_overlay(results: list[Characterisation], path: Path,
                       speed_mps: float = PEAK_SPEED_MPS) -> None:
     """Axle lateral force (front, rear) and driven-axle F_x / F_z of every plant, on the
     paper's Fiala curves at static load."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     vehicle = vehicle or VehicleParams()
     fig, axes = plt.subplots(1, 3, figsize=(15, 4.4))
@@ -220,8 +218,6 @@ def run_plant_check(plants: list[str], overrides: list[str] | None = None,
                     out_dir: Path | None = None, progress: Progress = quiet,
                     speeds: tuple[float, ...] = STIFFNESS_SPEEDS_MPS) -> dict:
     """{"plants": {label: summary}}; with out_dir also plant_check.json and tyre_curves.png."""
-    from drift_testbed.outputs import write_json
-
     for p in plants:  # every plant checked before the first is measured
         check_plant(p, overrides)
     results = [characterise(p, overrides, speeds=speeds, progress=progress) for p in plants]

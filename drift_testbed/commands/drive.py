@@ -16,9 +16,16 @@ from controller.errors import ConfigError
 from drift_testbed import scenario as scenario_mod
 from drift_testbed.commands.args import integer, number, output_folder
 from drift_testbed.commands.args import path as args_path
+from drift_testbed.drivers.gamepad import GamepadInput, GamepadSettings
+from drift_testbed.drivers.live import PacingSettings
+from drift_testbed.events import Termination
 from drift_testbed.progress import Progress
+from drift_testbed.runs.drift import run_health
+from drift_testbed.runs.drive import base_scenario_data, drive, parse_input
 from drift_testbed.scenario import MAX_DURATION_S
+from drift_testbed.sim import interrupt
 from drift_testbed.tasks.api import verdict_line
+from drift_testbed.viz.rerun.observer import make_observer
 
 
 def register(sub) -> None:
@@ -69,9 +76,6 @@ def register(sub) -> None:
 
 
 def main(args) -> int:
-    from drift_testbed.drivers.live import PacingSettings
-    from drift_testbed.runs.drive import base_scenario_data, drive, parse_input
-
     spec = parse_input(args.input)
     if spec.kind == "keyboard" and args.headless:
         raise ConfigError("--input keyboard reads keys through the viewer window: drop "
@@ -86,8 +90,6 @@ def main(args) -> int:
     out = output_folder(args.out or Path("runs") / f"drive-{name}")
     source = None
     if spec.kind == "gamepad":
-        from drift_testbed.drivers.gamepad import GamepadInput, GamepadSettings
-
         source = GamepadInput(GamepadSettings(index=args.gamepad_index,
                                               steer_axis=args.gamepad_steer_axis,
                                               throttle_axis=args.gamepad_throttle_axis))
@@ -106,8 +108,6 @@ def _rerun(args):
     if not (args.spawn or args.connect):
         return None
     try:
-        from drift_testbed.viz.rerun.observer import make_observer
-
         return make_observer(spawn=args.spawn, connect=args.connect)
     except (ConfigError, ImportError) as exc:
         print(f"drift-testbed drive: warning: Rerun streaming disabled: {exc}",
@@ -116,10 +116,6 @@ def _rerun(args):
 
 
 def report(res) -> int:
-    from drift_testbed.events import Termination
-    from drift_testbed.runs.drift import run_health
-    from drift_testbed.sim import interrupt
-
     m = res.metrics
     rt = m["drive"]["realtime"]
     end = res.ended_by or m["termination"]

@@ -8,6 +8,8 @@ import sys
 
 from drift_testbed.commands.args import integer, name_list, output_folder
 from drift_testbed.commands.args import path as args_path
+from drift_testbed.experiments.matrix import DEFAULT_SCENARIOS, markdown_table, run_matrix
+from drift_testbed.plants import plant_names
 from drift_testbed.progress import Progress
 
 
@@ -31,9 +33,6 @@ def register(sub) -> None:
 
 
 def main(args) -> int:
-    from drift_testbed.experiments.matrix import DEFAULT_SCENARIOS, markdown_table, run_matrix
-    from drift_testbed.plants import plant_names
-
     scenarios = name_list(args.scenarios, list(DEFAULT_SCENARIOS), "--scenarios")
     plants = name_list(args.plants, plant_names(), "--plants")
     out = output_folder(args.out)

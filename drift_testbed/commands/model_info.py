@@ -6,7 +6,9 @@ import json
 
 from controller.errors import ConfigError
 from drift_testbed.config import build, parse_override
+from drift_testbed.plants.mujoco.characterise import model_info
 from drift_testbed.plants.mujoco.params import MujocoPlantParams
+from drift_testbed.plants.mujoco.plant import MujocoPlant
 
 
 def register(subparsers) -> None:
@@ -44,9 +46,6 @@ def parse_overrides(items: list[str], model: str | None = None) -> MujocoPlantPa
 
 
 def run(args) -> int:
-    from drift_testbed.plants.mujoco.characterise import model_info
-    from drift_testbed.plants.mujoco.plant import MujocoPlant
-
     info = model_info(MujocoPlant(parse_overrides(args.set, args.model)))
     if args.json:
         print(json.dumps(info, indent=2))

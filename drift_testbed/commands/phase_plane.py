@@ -11,6 +11,12 @@ from controller.phase_plane import phase_portrait
 from drift_testbed.commands import model_choice
 from drift_testbed.commands.args import number, output_file
 from drift_testbed.commands.args import path as args_path
+from drift_testbed.run_folder import (
+    interrupted_note,
+    open_run_folder,
+    read_metrics,
+    read_timeseries,
+)
 from drift_testbed.scenario import MAX_DURATION_S, MAX_SPEED_MPS, STEER_WHEEL_LOCK_RAD
 
 FIGURE_SUFFIXES = (".png", ".pdf", ".svg")
@@ -39,13 +45,6 @@ def register(sub) -> None:
 
 def _from_run(run_dir: Path, at: float) -> tuple[dict, bool]:
     """(the row at `at`, whether the run was interrupted) of a complete run folder."""
-    from drift_testbed.run_folder import (
-        interrupted_note,
-        open_run_folder,
-        read_metrics,
-        read_timeseries,
-    )
-
     command = "phase-plane --from"
     folder = open_run_folder(run_dir, command, kinds=("drift",))
     cols = ("time_s", "speed_mps", "sideslip_rad", "yaw_rate_radps", "applied_steer_rad",
@@ -70,15 +69,11 @@ def _from_run(run_dir: Path, at: float) -> tuple[dict, bool]:
 
 def _run_controller(run_dir: Path) -> str | None:
     """The controller a run folder's metrics.json names (None if it names none)."""
-    from drift_testbed.experiments.run_folder import read_metrics
-
     name = read_metrics(run_dir, "phase-plane --from").get("controller")
     return name if isinstance(name, str) else None
 
 
 def main(args) -> int:
-    from drift_testbed.viz.plots import phase_plane_figure
-
     out = args.out / "phase_plane.png" if args.out.is_dir() else args.out
     output_file(out, FIGURE_SUFFIXES)
     state = None
@@ -111,6 +106,10 @@ def main(args) -> int:
     portrait = phase_portrait(vehicle, speed, steer, throttle, args.lam)
     title = f"{title}\n{model}" if title else model
     out.parent.mkdir(parents=True, exist_ok=True)
+    # imported here, not at the top: it loads matplotlib, which made building the CLI's
+    # parser (every command, `--help` too) 5.1-5.9 s -> 7.7-8.9 s (issue 25, loaded machine)
+    from drift_testbed.viz.plots import phase_plane_figure
+
     phase_plane_figure(out, portrait, state, title)
     print(model)
     for e in portrait.equilibria:

@@ -8,8 +8,10 @@ import math
 import sys
 
 from controller.errors import ConfigError
+from drift_testbed.characterise.report import STIFFNESS_SPEEDS_MPS, run_plant_check
 from drift_testbed.commands.args import output_folder
 from drift_testbed.commands.args import path as args_path
+from drift_testbed.outputs import _clean
 
 
 def register(subparsers) -> None:
@@ -69,9 +71,6 @@ def _speeds(text: str) -> tuple[float, ...]:
 
 
 def run(args) -> int:
-    from drift_testbed.characterise.report import STIFFNESS_SPEEDS_MPS, run_plant_check
-    from drift_testbed.outputs import _clean
-
     speeds = STIFFNESS_SPEEDS_MPS
     if args.speeds is not None:
         speeds = _speeds(args.speeds)

@@ -17,6 +17,7 @@ import dataclasses
 import sys
 from pathlib import Path
 
+from controller.errors import ConfigError
 from drift_testbed import scenario as scenario_mod
 from drift_testbed.commands.args import (
     add_workers_arguments,
@@ -26,13 +27,15 @@ from drift_testbed.commands.args import (
     report_lost_runs,
 )
 from drift_testbed.commands.args import path as args_path
+from drift_testbed.config import build, parse_override
+from drift_testbed.drivers.population import DriverModel
+from drift_testbed.experiments.population import MAX_DRIVERS, run_population
 from drift_testbed.progress import Progress
 from drift_testbed.scenario import MAX_SEED
+from drift_testbed.sim import interrupt
 
 
 def register(sub) -> None:
-    from drift_testbed.experiments.population import MAX_DRIVERS
-
     p = sub.add_parser(
         "population", help="a population of simulated drivers, assisted and unassisted: "
                            "success rates with confidence intervals",
@@ -61,10 +64,6 @@ def register(sub) -> None:
 
 def driver_model(assignments: list[str]):
     """DriverModel with FIELD=VALUE changes, each checked (one line naming the field)."""
-    from controller.errors import ConfigError
-    from drift_testbed.config import build, parse_override
-    from drift_testbed.drivers.population import DriverModel
-
     values = {}
     for text in assignments:
         keys, value = parse_override(text, "--driver-model", "FIELD=VALUE")
@@ -78,9 +77,6 @@ def driver_model(assignments: list[str]):
 
 
 def main(args) -> int:
-    from drift_testbed.experiments.population import run_population
-    from drift_testbed.sim import interrupt
-
     check_workers(args)
     model = driver_model(args.driver_model)
     path = scenario_mod.resolve(args.scenario)

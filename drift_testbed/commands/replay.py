@@ -6,6 +6,16 @@ import sys
 
 from drift_testbed.commands.args import integer, output_file
 from drift_testbed.commands.args import path as args_path
+from drift_testbed.run_folder import (
+    interrupted_note,
+    open_run_folder,
+    read_json_object,
+    read_metrics,
+    read_states,
+    read_timeseries,
+)
+from drift_testbed.viz.rerun.common import DEFAULT_SCENE_EVERY
+from drift_testbed.viz.rerun.replay import replay
 
 
 def register(sub) -> None:
@@ -20,17 +30,6 @@ def register(sub) -> None:
 
 
 def main(args) -> int:
-    from drift_testbed.run_folder import (
-        interrupted_note,
-        open_run_folder,
-        read_json_object,
-        read_metrics,
-        read_states,
-        read_timeseries,
-    )
-    from drift_testbed.viz.rerun.common import DEFAULT_SCENE_EVERY
-    from drift_testbed.viz.rerun.replay import replay
-
     # a broken, foreign or incomplete folder is refused here, in one line, before a
     # recording is opened: first its completion record, then each file's content, then
     # each file against the record (a file cut or changed after the run)

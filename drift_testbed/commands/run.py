@@ -10,6 +10,9 @@ from drift_testbed import scenario as scenario_mod
 from drift_testbed.commands.args import output_file, output_folder
 from drift_testbed.commands.args import path as args_path
 from drift_testbed.progress import Progress
+from drift_testbed.runs.convergence import run_convergence_scenario
+from drift_testbed.runs.drift import run_drift_scenario
+from drift_testbed.viz.rerun.observer import make_observer
 
 
 def register(sub) -> None:
@@ -51,12 +54,9 @@ def main(args) -> int:
         args.record.parent.mkdir(parents=True, exist_ok=True)
     progress = Progress(f"run {sc.name}", enabled=not args.quiet)
     if sc.kind == "convergence":
-        from drift_testbed.runs.convergence import run_convergence_scenario
-
         return run_convergence_scenario(sc, out, progress,
                                         observer_factory=_observer_factory(args),
                                         plots=not args.no_plots)
-    from drift_testbed.runs.drift import run_drift_scenario
 
     return run_drift_scenario(sc, out, progress, observer=_observer(args, args.record),
                               plots=not args.no_plots)
@@ -66,8 +66,6 @@ def _observer(args, record):
     if not (record or args.spawn or args.connect):
         return None
     try:
-        from drift_testbed.viz.rerun.observer import make_observer
-
         return make_observer(record=record, spawn=args.spawn, connect=args.connect)
     except (ConfigError, ImportError) as exc:
         print(f"drift-testbed run: warning: Rerun logging disabled: {exc}", file=sys.stderr)

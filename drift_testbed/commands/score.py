@@ -24,6 +24,8 @@ from drift_testbed.commands.args import (
     report_lost_runs,
 )
 from drift_testbed.commands.args import path as args_path
+from drift_testbed.experiments.scorecard import FULL, QUICK, markdown, run_score
+from drift_testbed.plants import plant_names
 from drift_testbed.progress import Progress
 
 
@@ -55,9 +57,6 @@ def register(sub) -> None:
 
 
 def main(args) -> int:
-    from drift_testbed.experiments.scorecard import FULL, QUICK, markdown, run_score
-    from drift_testbed.plants import plant_names
-
     check_workers(args)
     plants = name_list(args.plants, plant_names(), "--plants")
     suite = QUICK if args.quick else FULL

@@ -13,6 +13,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from controller.errors import ConfigError
 from drift_testbed import scenario as scenario_mod
 from drift_testbed.commands.args import (
     add_workers_arguments,
@@ -25,6 +26,8 @@ from drift_testbed.commands.args import path as args_path
 from drift_testbed.plants import perturbations
 from drift_testbed.progress import Progress
 from drift_testbed.scenario import MAX_SEED
+from drift_testbed.sim import interrupt
+from drift_testbed.sweep import parse_vary, run_sweep
 from drift_testbed.sweep.plan import MAX_RUNS
 
 
@@ -70,10 +73,6 @@ def register(sub) -> None:
 
 
 def main(args) -> int:
-    from controller.errors import ConfigError
-    from drift_testbed.sim import interrupt
-    from drift_testbed.sweep import parse_vary, run_sweep
-
     check_workers(args)
     if not args.vary:
         raise ConfigError("give at least one --vary KEY=VALUES")

@@ -22,6 +22,7 @@ import threading
 import numpy as np
 
 from controller.errors import ConfigError
+from drift_testbed.plants.mujoco.variants import build_model
 from drift_testbed.sim.observer import RunObserver
 
 CHASE_DISTANCE_M = 11.0
@@ -102,6 +103,8 @@ class ViewerObserver(RunObserver):
 
     # --- hooks (the loop's thread) -----------------------------------------------------
     def on_start(self, info, plant) -> None:
+        # imported here: mujoco.viewer loads GLFW, which needs a display (a headless
+        # drive never opens it)
         import mujoco
         import mujoco.viewer
 
@@ -110,8 +113,6 @@ class ViewerObserver(RunObserver):
             # a copy: the viewer's panels write option changes back into the model it got
             self.model = copy.copy(plant.mj_model)
         else:
-            from drift_testbed.plants.mujoco.variants import build_model
-
             self.model = build_model(PROXY_MODEL)
             self._proxy = True
         self.data = mujoco.MjData(self.model)

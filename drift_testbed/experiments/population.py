@@ -34,6 +34,7 @@ from drift_testbed.sweep.plan import MAX_RUNS, RunPlan, run_id_of
 from drift_testbed.sweep.run import execute_tasks
 from drift_testbed.sweep.store import StoredRun, scan_store, write_csv
 from drift_testbed.tasks.metrics import SETTLING_S, request_spans, scored_windows
+from drift_testbed.viz import pyplot
 
 # Each driver is two runs; a sweep's run bound applies to the runs.
 MAX_DRIVERS = MAX_RUNS // 2
@@ -335,10 +336,7 @@ def _write_results_csv(path: Path, rows: list[dict]) -> None:
 def population_figures(out: Path, rows: list[dict], task) -> list[Path]:
     """success_by_behaviour.png (both arms per behaviour bin, Wilson 95 % bars) and
     hold_errors.png (distributions of the hold errors, the task's hold threshold)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     written = []
     names = list(BEHAVIOUR_BINS)

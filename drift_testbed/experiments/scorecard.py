@@ -44,6 +44,7 @@ from drift_testbed.sweep.plan import RunPlan, Vary, plan_runs, run_id_of
 from drift_testbed.sweep.run import execute_tasks
 from drift_testbed.sweep.store import collect_rows, read_stored_run, scan_store
 from drift_testbed.tasks.api import verdict_of
+from drift_testbed.viz import pyplot
 
 BASE_SCENARIO = "paper-drift"
 POPULATION_PLANT = "mujoco"  # the population drives the car drivers are modelled on
@@ -380,10 +381,7 @@ def markdown(card: dict) -> str:
 
 def figure(card: dict, path: Path) -> None:
     """scorecard.png: the share of runs passing, per study (rows) and plant (columns)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     plants = card["plants"]
     names = list(card["studies"])

@@ -149,6 +149,8 @@ def write_convergence_outputs(out: Path, scenario, runs, metrics: dict,
             for r in runs:
                 r.recorder.write_rows(writer, lead=[r.name])
         if runs and plots:
+            # imported here: matplotlib costs 0.6-3 s (drift_testbed.viz.pyplot), which
+            # --no-plots runs never pay
             from drift_testbed.viz.plots import convergence_figure
 
             with w.file("convergence.png") as path:

@@ -21,7 +21,7 @@ from drift_testbed.folder_lock import lock_output_folder
 from drift_testbed.outputs import json_text
 from drift_testbed.plants.api import PlanarState
 from drift_testbed.run_folder import RunFolderWriter
-from drift_testbed.scenario import Scenario
+from drift_testbed.scenario import Scenario, load
 from drift_testbed.sim import interrupt
 from drift_testbed.sim.archive import StateArchive
 from drift_testbed.sim.loop import run_closed_loop
@@ -123,6 +123,8 @@ def write_drift_outputs(out: Path, scenario: Scenario, result: DriftResult,
                                      + "\n").encode())
         w.write_bytes("metrics.json", json_text(result.metrics).encode())
         if plots:
+            # imported here: matplotlib costs 0.6-3 s (drift_testbed.viz.pyplot), which
+            # --no-plots runs and sweep workers never pay
             from drift_testbed.viz.plots import drift_figures
 
             with w.folder("the figures", first="time_history.png") as stage:
@@ -171,6 +173,4 @@ def run_drift_scenario(scenario: Scenario, out: Path, progress=None,
 
 def closed_loop_real_time_factor(scenario_name: str = "paper-drift") -> float:
     """The whole scenario (1 kHz plant + 100 Hz NMPC), no outputs written."""
-    from drift_testbed.scenario import load
-
     return run_drift(load(scenario_name)).metrics["real_time_factor"]

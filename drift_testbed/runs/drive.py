@@ -30,6 +30,8 @@ from drift_testbed.drivers.live import (
     ScriptInput,
     read_script,
 )
+from drift_testbed.drivers.gamepad import GamepadInput
+from drift_testbed.drivers.viewer import ViewerObserver, check_display
 from drift_testbed.drivers.recording import InputRecorder, dump_toml, recorded_scenario
 from drift_testbed.events import Termination
 from drift_testbed.runs.drift import DriftResult, score_run, write_drift_outputs
@@ -113,8 +115,6 @@ def drive(data: dict, source_name: str, spec: InputSpec, out: Path, *,
         # start from the scenario's initial wheel and pedal (e.g. cruising at 20 %)
         source.set_initial(sc.driver.steer(0.0), sc.driver.throttle(0.0))
     if not headless:
-        from drift_testbed.drivers.viewer import check_display
-
         check_display()
     # the folder is taken (and made) once the drive can start: one writer per folder
     with lock_output_folder(out, "drive"):
@@ -127,8 +127,6 @@ def _drive(data: dict, sc, source_name: str, spec: InputSpec, out: Path, *,
            headless: bool, source, rerun_observer, sync_every: int, plots: bool,
            pacing: PacingSettings, progress) -> DriveOutcome:
     viewer = None
-    if not headless:
-        from drift_testbed.drivers.viewer import ViewerObserver
     plant = sc.build_plant()
     plant.reset(PlanarState(speed_mps=sc.initial_speed_mps))
     controller = build_controller(sc)
@@ -184,8 +182,6 @@ def _make_source(spec: InputSpec, script) -> InputSource:
     if spec.kind == "script":
         return ScriptInput(script)
     if spec.kind == "gamepad":
-        from drift_testbed.drivers.gamepad import GamepadInput
-
         return GamepadInput()
     return KeyboardInput()
 

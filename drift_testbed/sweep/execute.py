@@ -8,7 +8,9 @@ controllers through the entry-point registries of their own environment.
 
 from __future__ import annotations
 
+import concurrent.futures as cf
 import contextlib
+import multiprocessing as mp
 import os
 import signal
 import sys
@@ -18,7 +20,12 @@ import time
 from pathlib import Path
 
 from controller.errors import ConfigError
+from drift_testbed.config import apply_overrides, parse_toml
+from drift_testbed.runs.drift import run_drift, write_drift_outputs
+from drift_testbed.scenario import scenario_from_dict, switch_plant
 from drift_testbed.tasks.api import verdict_of
+from drift_testbed.viz.rerun import rerun_available
+from drift_testbed.viz.rerun.observer import make_observer
 
 
 def execute_run(task: dict) -> dict:
@@ -29,8 +36,6 @@ def execute_run(task: dict) -> dict:
     scenario task's verdict (metrics.json "verdict"). Top-level so pools and Dask pickle
     it by reference.
     """
-    from drift_testbed.runs.drift import run_drift, write_drift_outputs
-
     out: dict = {"run_id": task["run_id"], "files": {}, "metrics": None, "error": ""}
     with tempfile.TemporaryDirectory(prefix="drift-sweep-") as tmp:
         tmp = Path(tmp)
@@ -67,9 +72,6 @@ def execute_run(task: dict) -> dict:
 def build_scenario(text: str, source: str, overrides: list[str], plant: str | None = None):
     """A sweep run's scenario from the scenario text, its overrides and an optional plant
     switch (the same in the parent, which checks every run up front, and in workers)."""
-    from drift_testbed.config import apply_overrides, parse_toml
-    from drift_testbed.scenario import scenario_from_dict, switch_plant
-
     data = parse_toml(text, source)
     if plant is not None:
         data, _ = switch_plant(data, plant)
@@ -77,9 +79,6 @@ def build_scenario(text: str, source: str, overrides: list[str], plant: str | No
 
 
 def _recording_observer(path: Path):
-    from drift_testbed.viz.rerun import rerun_available
-    from drift_testbed.viz.rerun.observer import make_observer
-
     if not rerun_available():
         return None
     try:
@@ -91,16 +90,11 @@ def _recording_observer(path: Path):
 
 def recording_available() -> bool:
     # drift_testbed.viz.rerun imports without rerun-sdk (it loads rerun lazily): ask it
-    from drift_testbed.viz.rerun import rerun_available
-
     return rerun_available()
 
 
 def local_results(tasks: list[dict], workers: int):
     """Yield execute_run results as they finish, from a pool of `workers` processes."""
-    import concurrent.futures as cf
-    import multiprocessing as mp
-
     # spawn: workers start clean (no inherited MuJoCo/CasADi state or threads), the
     # same situation as on Dask workers. Each worker ends itself when this process is
     # gone (exit_with_parent): a killed sweep leaves no orphans computing.

@@ -11,11 +11,16 @@ import tomllib
 from collections.abc import Iterable
 from pathlib import Path
 
+import casadi
+import mujoco
 import numpy as np
 
+import controller
+import drift_testbed
 from controller.errors import ConfigError
 from controller.validation import short_repr
 from drift_testbed.plants import perturbations
+from drift_testbed.resources import models_dir
 
 # --- planning ---------------------------------------------------------------------------
 
@@ -108,13 +113,6 @@ def code_fingerprint() -> str:
     drift_testbed sources), its MJCF models and the versions of the simulators and
     solvers. Part of every run id, so that resuming a sweep after the code, a model or
     a dependency changed recomputes its runs instead of reusing stale results."""
-    import casadi
-    import mujoco
-
-    import controller
-    import drift_testbed
-    from drift_testbed.resources import models_dir
-
     h = hashlib.sha1(f"{casadi.__version__} {mujoco.__version__}".encode())
     roots = [Path(controller.__file__).parent, Path(drift_testbed.__file__).parent,
              models_dir()]

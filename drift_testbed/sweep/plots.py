@@ -7,6 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
+from drift_testbed.viz import pyplot
+
 
 def _attribution_line(rows: list[dict]) -> str:
     """'' without --oracle, else the failure classes (drift_testbed.sweep.oracle)."""
@@ -22,10 +24,7 @@ def sweep_figures(out: Path, rows: list[dict], param_names: list[str], task) -> 
     """success_map.png (first two varied parameters), errors.png (distributions) and,
     with several parameters, parameters.png (hold error against each); task: the
     scenario's Task, whose hold threshold is drawn."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     written = []
     ok = np.array([bool(r["success"]) for r in rows])

@@ -27,6 +27,7 @@ import math
 import numpy as np
 
 from controller.validation import check_fields, require_range
+from drift_testbed.controllers.registry import get_controller_spec
 from drift_testbed.tasks import metrics as m
 from drift_testbed.tasks.api import SPIN_MIN_SPEED_MPS, SPIN_SIDESLIP_RAD, Criterion, Task
 
@@ -169,8 +170,6 @@ class DriftTask(Task):
 
     @staticmethod
     def _assists(scenario) -> bool:
-        from drift_testbed.controllers.registry import get_controller_spec
-
         return get_controller_spec(scenario.controller).assists
 
     def criteria(self, metrics: dict) -> list[Criterion]:

@@ -31,6 +31,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.ticker import AutoMinorLocator, MaxNLocator  # noqa: E402
 
+from controller.phase_plane import phase_portrait  # noqa: E402
+from drift_testbed.outputs import write_json  # noqa: E402
 from drift_testbed.tasks.metrics import request_spans, scored_windows  # noqa: E402
 
 DPI = 110
@@ -344,8 +346,6 @@ def _column(rec, name, i):
 def phase_plane_at_instant(rec, instant: dict, vehicle, activation_lambda: float,
                            history_s: float = 3.0):
     """(portrait framed on the data, state, trajectory, target, facts) at an instant."""
-    from controller.phase_plane import phase_portrait
-
     i = instant["index"]
     t = rec.column("time_s")
     beta, r = rec.column("sideslip_rad"), rec.column("yaw_rate_radps")
@@ -376,8 +376,6 @@ def phase_plane_at_instant(rec, instant: dict, vehicle, activation_lambda: float
 def drift_figures(out: Path, scenario, rec, metrics: dict) -> list[Path]:
     """time_history.png (with what the task judged) and the phase planes; figures.json says
     what the phase planes show."""
-    from drift_testbed.outputs import write_json
-
     instants = phase_plane_instants(rec, scenario)
     paths = [out / "time_history.png"]
     time_history_figure(paths[0], rec, f"{scenario.name} on {metrics['plant']}",

@@ -156,7 +156,7 @@ class RerunObserver(RunObserver):
                         static=True)
         caps = plant.capabilities
         if caps.mjcf_geometry:
-            import mujoco
+            import mujoco  # only MJCF plants need it (CarGeometry says why it is here)
 
             self._geometry = CarGeometry(plant.mj_model)
             self._geometry.log_static(rec, rr)

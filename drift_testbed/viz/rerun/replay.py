@@ -18,9 +18,15 @@ from pathlib import Path
 import numpy as np
 
 from controller.errors import ConfigError
+from controller.vehicle import VehicleParams
+from drift_testbed.config import build
 from drift_testbed.controllers.api import ControlOutput
 from drift_testbed.events import Event, EventKind, Level
+from drift_testbed.plants import get_plant_spec, make_plant
 from drift_testbed.plants.api import PlantCapabilities, WheelData
+from drift_testbed.plants.mujoco.params import MujocoPlantParams
+from drift_testbed.plants.mujoco.variants import build_model
+from drift_testbed.run_folder import read_json_object
 from drift_testbed.sim.archive import WHEEL_FIELDS
 from drift_testbed.sim.observer import RunInfo
 from drift_testbed.viz.rerun.common import (
@@ -151,8 +157,6 @@ def _run_model(run_dir: Path, npz: dict, nq: int):
     run wrote one, else the default build of states.npz's model_name."""
     record = run_dir / "plant.json"
     if record.is_file():
-        from drift_testbed.run_folder import read_json_object
-
         model = _model_from_record(read_json_object(record, "replay", "plant record"), record)
         if model is not None:
             if model.nq != nq:
@@ -166,10 +170,6 @@ def _run_model(run_dir: Path, npz: dict, nq: int):
 
 
 def _model_from_record(data: dict, where: Path):
-    from controller.vehicle import VehicleParams
-    from drift_testbed.config import build
-    from drift_testbed.plants import get_plant_spec, make_plant
-
     try:
         spec = get_plant_spec(data["type"])
         params = build(spec.params_class, data.get("plant", {}), f"{where}: plant")
@@ -181,9 +181,6 @@ def _model_from_record(data: dict, where: Path):
 
 
 def _replay_model(model_name: str, nq: int):
-    from drift_testbed.plants.mujoco.params import MujocoPlantParams
-    from drift_testbed.plants.mujoco.variants import build_model
-
     try:
         model = build_model(model_name, MujocoPlantParams(model=model_name))
     except Exception as exc:
