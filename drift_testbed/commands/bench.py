@@ -7,8 +7,11 @@ import os
 
 from controller.errors import ConfigError
 from controller.nmpc import NmpcSettings
+from drift_testbed.bench.closed_loop import DEFAULT_PLANTS, bench_closed_loop, plant_alone_factor
+from drift_testbed.bench.nmpc import bench_nmpc
 from drift_testbed.commands.args import number
 from drift_testbed.config import apply_overrides, build
+from drift_testbed.plants import plant_names
 from drift_testbed.progress import Progress
 
 # what each closed-loop entry means (drift_testbed/bench/closed_loop.py has the details)
@@ -43,15 +46,10 @@ def register(sub) -> None:
 
 
 def _default_plants():
-    from drift_testbed.bench.closed_loop import DEFAULT_PLANTS
-
     return DEFAULT_PLANTS
 
 
 def main(args) -> int:
-    from drift_testbed.bench.nmpc import bench_nmpc
-    from drift_testbed.plants import plant_names
-
     data = apply_overrides({"nmpc": {}}, args.set)
     if set(data) != {"nmpc"}:
         raise ConfigError("--set: only nmpc.KEY=VALUE is accepted here")
@@ -87,8 +85,6 @@ def main(args) -> int:
 
 
 def _plant_benchmarks(plants: list[str], duration_s: float, progress) -> dict:
-    from drift_testbed.bench.closed_loop import bench_closed_loop, plant_alone_factor
-
     out: dict = {"closed_loop": {}}
     for i, name in enumerate(plants):
         progress(0.9 + 0.1 * i / len(plants), f"{name}: plant alone, paper-drift")
