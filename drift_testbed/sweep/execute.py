@@ -21,6 +21,7 @@ from pathlib import Path
 
 from controller.errors import ConfigError
 from drift_testbed.config import apply_overrides, parse_toml
+from drift_testbed.run_folder import MARKER
 from drift_testbed.runs.drift import run_drift, write_drift_outputs
 from drift_testbed.scenario import scenario_from_dict, switch_plant
 from drift_testbed.tasks.api import verdict_of
@@ -62,7 +63,9 @@ def execute_run(task: dict) -> dict:
         out["success"], out["failure_reason"] = bool(verdict["passed"]), verdict["reason"]
         keep = task.get("keep")
         for f in sorted((tmp / "out").iterdir()):
-            if keep is None or f.name in keep:
+            # the worker's own complete.json stays behind: whoever stores the files writes
+            # the folder's (write_run_folder refuses a MARKER among them)
+            if f.name != MARKER and (keep is None or f.name in keep):
                 out["files"][f.name] = f.read_bytes()
         if task["record"] and not out["success"] and rrd.exists():
             out["files"]["failure.rrd"] = rrd.read_bytes()

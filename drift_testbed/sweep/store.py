@@ -47,7 +47,7 @@ def store_run(runs_dir: Path, plan, res: dict) -> None:
               "task": verdict.get("task"), "failed_criteria": verdict.get("failed", ["error"]),
               "criteria": {c["name"]: c["passed"] for c in verdict.get("criteria", [])},
               "error": res["error"], "metrics": metrics_row(m)}
-    files = {name: blob for name, blob in res["files"].items() if name != MARKER}
+    files = dict(res["files"])
     files[RUN_RECORD] = json_text(record).encode()
     write_run_folder(runs_dir / plan.run_id, files, kind="drift",
                      termination=m.get("termination"))
