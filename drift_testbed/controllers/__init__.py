@@ -8,7 +8,13 @@ The NMPC itself, the model and the supervisor logic live in the top-level `contr
 package.
 """
 
-from drift_testbed.controllers.api import Controller, ControlOutput, DriverInput
+from drift_testbed.controllers.api import (
+    MODE_CODES,
+    Controller,
+    ControlOutput,
+    DriverInput,
+    mode_of_code,
+)
 from drift_testbed.controllers.registry import (
     ControllerSpec,
     build_controller,
@@ -16,5 +22,5 @@ from drift_testbed.controllers.registry import (
     get_controller_spec,
 )
 
-__all__ = ["ControlOutput", "Controller", "ControllerSpec", "DriverInput", "build_controller",
-           "controller_names", "get_controller_spec"]
+__all__ = ["MODE_CODES", "ControlOutput", "Controller", "ControllerSpec", "DriverInput",
+           "build_controller", "controller_names", "get_controller_spec", "mode_of_code"]

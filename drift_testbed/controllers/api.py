@@ -17,7 +17,19 @@ import math
 
 import numpy as np
 
+from controller.supervisor import Mode
 from drift_testbed.events import Event
+
+# The log's "mode" column: the recorder keeps floats, so a controller with the
+# supervisor's modes logs each Mode as its code; the measures (tasks.metrics), the
+# figures and the Rerun replay read it back with mode_of_code.
+MODE_CODES: dict[Mode, float] = {Mode.DRIVER: 0.0, Mode.ACTIVE: 1.0, Mode.HANDOVER: 2.0}
+_MODE_OF_CODE = {code: mode for mode, code in MODE_CODES.items()}
+
+
+def mode_of_code(code: float) -> Mode:
+    """The Mode a logged code stands for; NaN (no mode logged) is the driver's."""
+    return _MODE_OF_CODE.get(code, Mode.DRIVER) if math.isfinite(code) else Mode.DRIVER
 
 
 @dataclasses.dataclass(frozen=True)

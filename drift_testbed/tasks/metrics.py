@@ -9,13 +9,13 @@ from __future__ import annotations
 
 import numpy as np
 
+from controller.supervisor import Mode
+from drift_testbed.controllers.api import MODE_CODES
 from drift_testbed.stats import timing_summary
 
 # Each held request is scored from SETTLING_S after it starts: the car needs that long to
 # settle into a new sideslip (the initiation measures score what happens before).
 SETTLING_S = 2.0
-# codes of the "mode" column the assisted controller logs
-ACTIVE_CODE, HANDOVER_CODE = 1.0, 2.0
 # the band about the request within which a drift counts as settled (the hold threshold
 # of drift-v1: a car inside it holds what was asked)
 SETTLING_BAND_RAD = 0.05
@@ -303,7 +303,7 @@ def authority(rec) -> tuple[np.ndarray, np.ndarray]:
     back where its authority ends."""
     if "mode" in rec.columns:
         mode = rec.column("mode")
-        return mode == ACTIVE_CODE, mode == HANDOVER_CODE
+        return mode == MODE_CODES[Mode.ACTIVE], mode == MODE_CODES[Mode.HANDOVER]
     on = rec.column("active") > 0
     ends = np.zeros_like(on)
     ends[1:] = on[:-1] & ~on[1:]

@@ -32,8 +32,10 @@ import numpy as np  # noqa: E402
 from matplotlib.ticker import AutoMinorLocator, MaxNLocator  # noqa: E402
 
 from controller.phase_plane import phase_portrait  # noqa: E402
+from controller.supervisor import Mode  # noqa: E402
+from drift_testbed.controllers.api import MODE_CODES  # noqa: E402
 from drift_testbed.outputs import write_json  # noqa: E402
-from drift_testbed.tasks.metrics import request_spans, scored_windows  # noqa: E402
+from drift_testbed.tasks.metrics import authority, request_spans, scored_windows  # noqa: E402
 
 DPI = 110
 # streamlines per axis ~ 30 x density, cost ~ density^2: 1.0 shows the flow's structure
@@ -299,8 +301,7 @@ def draw_judged(axes, rec, metrics: dict, title: str) -> str:
 
 def activation_index(rec) -> int | None:
     """First sample in mode active (the `mode` column, else `active`), or None."""
-    col = rec.column("mode") if "mode" in rec.columns else rec.column("active")
-    on = np.flatnonzero(col == 1.0)
+    on = np.flatnonzero(authority(rec)[0])
     return int(on[0]) if on.size else None
 
 
@@ -319,8 +320,10 @@ def phase_plane_instants(rec, scenario) -> list[dict]:
             "why": (f"last sample before activation at {t[i_act]:.2f} s; driver's steering, "
                     f"pedal as tested at activation (floored)")})
     if i_act is not None:
+        # active or handing back: the controller holds any authority (the mode column's
+        # codes above the driver's, else the `active` flag)
         mode = rec.column("mode") if "mode" in rec.columns else rec.column("active")
-        on = np.flatnonzero(mode > 0)
+        on = np.flatnonzero(mode > MODE_CODES[Mode.DRIVER])
         t_on, t_off = float(t[on[0]]), float(t[on[-1]])
         sup = scenario.supervisor
         spans = request_spans(scenario.driver, sup.deactivation_steer_tol_rad,

@@ -13,8 +13,6 @@ from controller.errors import ConfigError
 APP_ID = "drift-testbed"
 TIMELINE = "sim_time"
 CORNERS = ("fl", "fr", "rl", "rr")
-# codes of the csv "mode" column (controllers.assisted.MODE_CODE); live runs pass the name itself
-MODE_NAMES = {0: "driver", 1: "active", 2: "handover"}
 # trail colours by mode: on the dark ground of the 3D views, and on the white phase plane
 MODE_COLORS_3D = {"driver": (225, 225, 225), "active": (255, 125, 40),
                   "handover": (250, 215, 50)}

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import csv
 import json
-import math
 from pathlib import Path
 
 import numpy as np
@@ -20,7 +19,7 @@ import numpy as np
 from controller.errors import ConfigError
 from controller.vehicle import VehicleParams
 from drift_testbed.config import build
-from drift_testbed.controllers.api import ControlOutput
+from drift_testbed.controllers.api import ControlOutput, mode_of_code
 from drift_testbed.events import Event, EventKind, Level
 from drift_testbed.plants import get_plant_spec, make_plant
 from drift_testbed.plants.api import PlantCapabilities, WheelData
@@ -32,7 +31,6 @@ from drift_testbed.sim.observer import RunInfo
 from drift_testbed.viz.rerun.common import (
     DEFAULT_FLUSH_EVERY,
     DEFAULT_SCENE_EVERY,
-    MODE_NAMES,
     to_float,
 )
 from drift_testbed.viz.rerun.observer import RerunObserver
@@ -128,7 +126,7 @@ def replay(run_dir: str | Path, rrd_path: str | Path, scene_every: int = DEFAULT
             plant._qpos = qpos[k]
         plant.at_sample(k)
         code = to_float(row.get("mode"))
-        mode = MODE_NAMES.get(int(code), "driver") if math.isfinite(code) else "driver"
+        mode = mode_of_code(code).value
         plan, plan_times = plans.get(k, (None, None))
         obs.on_step(row, plant, ControlOutput(0.0, 0.0, 0.0, 0.0, mode=mode, plan=plan,
                                               plan_times_s=plan_times))

@@ -35,12 +35,11 @@ import scipy.linalg
 from controller.equilibrium import EquilibriumSolver, in_domain
 from controller.model import planar_dynamics
 from controller.supervisor import Mode, Supervisor, blend
-from drift_testbed.controllers import Controller, ControllerSpec, ControlOutput
+from drift_testbed.controllers import MODE_CODES, Controller, ControllerSpec, ControlOutput
 from drift_testbed.events import Event, EventKind, Level
 
 # the `mode` column's codes, as README "Outputs of a drift run" defines them (the
 # metrics read activation and handover from it)
-MODE_CODE = {Mode.DRIVER: 0.0, Mode.ACTIVE: 1.0, Mode.HANDOVER: 2.0}
 # the steering wheel's lock (paper Sec. IV: 3 pi rad)
 STEER_WHEEL_LOCK_RAD = 3 * math.pi
 
@@ -152,7 +151,7 @@ class ToyLqrController(Controller):
             road_wheel_angle_cmd_rad=self.vehicle.steering_ratio * driver.held_steer_wheel_rad,
             throttle_cmd_pct=driver.held_throttle_pct, mode=dec.mode.value,
             active=dec.mode is not Mode.DRIVER, events=events,
-            log={"mode": MODE_CODE[dec.mode], "yaw_rate_eq_radps": math.nan,
+            log={"mode": MODE_CODES[dec.mode], "yaw_rate_eq_radps": math.nan,
                  "lqr_has_equilibrium": 0.0})
         if not out.active:
             return out
