@@ -22,12 +22,11 @@ from controller.errors import StateError
 from controller.friction import FrictionEstimatorSettings, make_friction_estimator
 from controller.nmpc import RtiNmpc
 from controller.supervisor import Mode, Supervisor, blend
-from drift_testbed.controllers.api import Controller, ControlOutput, DriverInput
+from drift_testbed.controllers.api import MODE_CODES, Controller, ControlOutput, DriverInput
 from drift_testbed.controllers.integrator import CommandIntegrator
 from drift_testbed.controllers.registry import ControllerSpec
 from drift_testbed.events import Event, EventKind, Level
 
-MODE_CODE = {Mode.DRIVER: 0.0, Mode.ACTIVE: 1.0, Mode.HANDOVER: 2.0}
 # the solver columns every NMPC-based controller logs (fixed_reference.py too)
 SOLVER_COLUMNS = ("preparation_ms", "feedback_ms", "qp_iterations", "qp_failed", "cost")
 
@@ -98,7 +97,7 @@ class AssistedDriftController(Controller):
                                 "driver"))
         out = ControlOutput(0.0, 0.0, 0.0, 0.0, mode=dec.mode.value,
                             active=dec.mode is not Mode.DRIVER, events=events,
-                            log={"mode": MODE_CODE[dec.mode],
+                            log={"mode": MODE_CODES[dec.mode],
                                  "yaw_rate_activation_radps": dec.activation_yaw_rate_radps})
         u = np.zeros(2)
         if out.active:
