@@ -201,7 +201,7 @@ class NmpcSettings:
                 "min_terminal_throttle_pct", "must be < max_throttle_pct")
         require(self.qp_mode in QP_MODES, self, "qp_mode",
                 f"must be one of {QP_MODES}, got {short_repr(self.qp_mode)}")
-        channels = [c.strip() for c in self.disturbance_channels.split(",") if c.strip()]
+        channels = self.disturbance_channel_names
         require(bool(channels) and set(channels) <= set(DISTURBANCE_CHANNELS)
                 and len(set(channels)) == len(channels), self, "disturbance_channels",
                 f"must be a comma-separated subset of {DISTURBANCE_CHANNELS}, "
@@ -219,9 +219,15 @@ class NmpcSettings:
         return np.array([self.max_disturbance_speed_mps2, self.max_disturbance_sideslip_radps,
                          self.max_disturbance_yaw_rate_radps2])
 
+    @property
+    def disturbance_channel_names(self) -> tuple[str, ...]:
+        """The observer channels disturbance_channels names, in its order (the one parser
+        of the field: validation and the mask read it)."""
+        return tuple(c.strip() for c in self.disturbance_channels.split(",") if c.strip())
+
     def disturbance_mask(self) -> np.ndarray:
         """1.0 for the disturbance channels the observer estimates, 0.0 for the others."""
-        chosen = {c.strip() for c in self.disturbance_channels.split(",")}
+        chosen = set(self.disturbance_channel_names)
         return np.array([1.0 if c in chosen else 0.0 for c in DISTURBANCE_CHANNELS])
 
 
