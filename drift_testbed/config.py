@@ -244,6 +244,22 @@ def parse_override(text: str, option: str = "--set",
     return keys, value
 
 
+def apply_patch(data: dict, patch: dict) -> dict:
+    """Return a copy of a nested dict with the values of `patch` (a nested dict of the
+    same shape) set over it, section by section: settings passed as data, not as --set
+    text to be parsed back."""
+    out = copy.deepcopy(data)
+    for key, value in patch.items():
+        if isinstance(value, dict):
+            child = out.get(key, {})
+            if not isinstance(child, dict):
+                raise ConfigError(f"{key!r} is not a section")
+            out[key] = apply_patch(child, value)
+        else:
+            out[key] = copy.deepcopy(value)
+    return out
+
+
 def apply_overrides(data: dict, overrides: list[str]) -> dict:
     """Return a copy of a nested dict with --set overrides applied."""
     out = copy.deepcopy(data)

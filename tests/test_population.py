@@ -14,8 +14,9 @@ from drift_testbed import cli
 from drift_testbed.commands.population import driver_model
 from drift_testbed.drivers.population import DriverModel, draw_driver
 from drift_testbed.experiments.population import MAX_DRIVERS, plan_population
-from drift_testbed.scenario import load
+from drift_testbed.scenario import load, resolve
 from drift_testbed.stats import wilson_interval
+from drift_testbed.sweep.execute import build_scenario
 
 DATA = Path(__file__).parent / "data"
 SHORT = DATA / "short-drift.toml"
@@ -54,9 +55,11 @@ def test_driver_i_is_the_same_whatever_else_is_drawn():
 
 def test_every_driver_is_a_valid_scenario_and_its_windows_lie_in_the_run():
     sc = load("paper-drift")
+    source = resolve("paper-drift")
+    text = source.read_text()
     for i in range(12):
         d = _draw(i)
-        run = load("paper-drift", d.overrides())
+        run = build_scenario(text, str(source), [], None, d.scenario_patch())
         assert run.driver.hold_windows_s == d.hold_windows_s and run.seed == d.plant_seed
         assert all(0 <= a < b <= sc.duration_s for a, b in d.hold_windows_s)
         assert max(run.driver.throttle_pct) == 100.0  # every driver floors the pedal
@@ -136,6 +139,7 @@ def test_plans_pair_each_driver_with_an_unassisted_twin():
     assert a.params == {"driver": 0, "arm": "assisted"} and u.params["arm"] == "unassisted"
     assert u.overrides[-1] == "controller='driver'" and a.seed == u.seed
     assert list(u.overrides[:-1]) == list(a.overrides)
+    assert a.scenario_patch == u.scenario_patch == sims[0].scenario_patch()  # the same driver
     assert len({p.run_id for p in plans}) == 6
     with pytest.raises(ConfigError, match="controller 'driver' does not assist"):
         plan_population(text, str(SHORT), 1, 0, DriverModel(), ["controller='driver'"], None)

@@ -136,19 +136,16 @@ class SimulatedDriver:
     throttle_pct: tuple[float, ...]
     hold_windows_s: tuple[tuple[float, float], ...]
 
-    def overrides(self) -> list[str]:
-        """Scenario overrides (--set syntax) that make a scenario this driver's run."""
-        def arr(values) -> str:
-            return "[" + ", ".join(repr(float(v)) for v in values) + "]"
-
-        windows = "[" + ", ".join(f"[{a!r}, {b!r}]" for a, b in self.hold_windows_s) + "]"
-        return ["driver.interpolation='linear'",
-                f"driver.steer_time_s={arr(self.steer_time_s)}",
-                f"driver.steer_wheel_rad={arr(self.steer_wheel_rad)}",
-                f"driver.throttle_time_s={arr(self.throttle_time_s)}",
-                f"driver.throttle_pct={arr(self.throttle_pct)}",
-                f"driver.hold_windows_s={windows}",
-                f"seed={self.plant_seed}"]
+    def scenario_patch(self) -> dict:
+        """The scenario fields that make a scenario this driver's run, as data
+        (drift_testbed.config.apply_patch): its [driver] tables and the plant seed."""
+        return {"driver": {"interpolation": "linear",
+                           "steer_time_s": [float(v) for v in self.steer_time_s],
+                           "steer_wheel_rad": [float(v) for v in self.steer_wheel_rad],
+                           "throttle_time_s": [float(v) for v in self.throttle_time_s],
+                           "throttle_pct": [float(v) for v in self.throttle_pct],
+                           "hold_windows_s": [[a, b] for a, b in self.hold_windows_s]},
+                "seed": self.plant_seed}
 
 
 # --- the plan's structure -------------------------------------------------------------------

@@ -29,7 +29,7 @@ from drift_testbed.drivers.population import DriverModel, draw_driver
 from drift_testbed.folder_lock import lock_output_folder
 from drift_testbed.outputs import OutputError, describe_os_error, write_json, write_text
 from drift_testbed.stats import wilson_interval
-from drift_testbed.sweep.execute import build_scenario
+from drift_testbed.sweep.execute import build_scenario, plan_scenario, run_task
 from drift_testbed.sweep.plan import MAX_RUNS, RunPlan, run_id_of
 from drift_testbed.sweep.run import execute_tasks
 from drift_testbed.sweep.store import StoredRun, scan_store, write_csv
@@ -98,12 +98,13 @@ def plan_population(text: str, source: str, drivers: int, seed: int, model: Driv
                           nominal.supervisor.deactivation_steer_tol_rad, nominal.duration_s,
                           seed, i)
         sims.append(sim)
+        patch = sim.scenario_patch()
         for j, arm in enumerate(ARMS):
-            ov = [*base_overrides, *sim.overrides()]
+            ov = [*base_overrides]
             if arm == "unassisted":
                 ov.append("controller='driver'")
-            plans.append(RunPlan(2 * i + j, run_id_of(i, text, ov, plant, arm), sim.plant_seed,
-                                 {"driver": i, "arm": arm}, tuple(ov)))
+            plans.append(RunPlan(2 * i + j, run_id_of(i, text, ov, plant, arm, patch),
+                                 sim.plant_seed, {"driver": i, "arm": arm}, tuple(ov), patch))
     return nominal, sims, plans
 
 
@@ -120,7 +121,7 @@ def run_population(scenario_path: Path, out: Path, *, drivers: int, seed: int,
                                            base_overrides, plant)
     # every run's scenario is checked here, and the first plant built: a bad override or
     # a model that does not compile stops before any work, in one line
-    checked = [build_scenario(text, source, list(p.overrides), plant) for p in plans]
+    checked = [plan_scenario(p, text, source, plant) for p in plans]
     checked[0].build_plant()
     with lock_output_folder(out, "population"):  # one writer per folder, to the end
         return _execute_population(out, text, source, nominal, sims, plans, drivers=drivers,
@@ -149,10 +150,7 @@ def _execute_population(out: Path, text: str, source: str, nominal, sims, plans,
     done = set(scan.reusable)
     todo = [p for p in plans if p.run_id not in done]
     by_id = {p.run_id: p for p in plans}
-    tasks = [{"run_id": p.run_id, "scenario_text": text, "scenario_source": source,
-              "overrides": list(p.overrides), "plant": plant, "plots": False,
-              "record": False, "keep": KEEP_FILES}
-             for p in todo]
+    tasks = [run_task(p, text, source, plant, keep=KEEP_FILES) for p in todo]
     finished = len(done)
 
     def report(detail: str = "") -> None:

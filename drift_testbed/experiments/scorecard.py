@@ -39,7 +39,7 @@ from drift_testbed.plants.registry import get_plant_spec
 from drift_testbed.scenario import resolve
 from drift_testbed.stats import wilson_interval
 from drift_testbed.sweep import oracle as oracle_mod
-from drift_testbed.sweep.execute import build_scenario
+from drift_testbed.sweep.execute import build_scenario, plan_scenario, run_task
 from drift_testbed.sweep.plan import RunPlan, Vary, plan_runs, run_id_of
 from drift_testbed.sweep.run import execute_tasks
 from drift_testbed.sweep.store import collect_rows, read_stored_run, scan_store
@@ -154,9 +154,7 @@ def plan_score(controller: str, plants: list[str], suite: Suite,
 
 
 def _tasks(study: Study, done) -> list[dict]:
-    return [{"run_id": p.run_id, "scenario_text": study.text, "scenario_source": study.source,
-             "overrides": list(p.overrides), "plant": study.plant, "plots": False,
-             "record": False, "keep": ["metrics.json"]}
+    return [run_task(p, study.text, study.source, study.plant, keep=["metrics.json"])
             for p in study.plans if not done(p.run_id)]
 
 
@@ -169,7 +167,7 @@ def run_score(controller: str, plants: list[str], out: Path, *, suite: Suite = F
     studies = plan_score(controller, plants, suite, base)
     for st in studies:  # every run's scenario checked before any work (one line, exit 2)
         for p in st.plans:
-            build_scenario(st.text, st.source, list(p.overrides), st.plant)
+            plan_scenario(p, st.text, st.source, st.plant)
     with lock_output_folder(out, "score"):  # one writer per folder, to the end
         return _run_score(controller, plants, out, studies, suite=suite, base=base,
                           oracle=oracle, workers=workers, scheduler=scheduler,

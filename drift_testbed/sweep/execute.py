@@ -20,7 +20,7 @@ import time
 from pathlib import Path
 
 from controller.errors import ConfigError
-from drift_testbed.config import apply_overrides, parse_toml
+from drift_testbed.config import apply_overrides, apply_patch, parse_toml
 from drift_testbed.run_folder import MARKER
 from drift_testbed.runs.drift import run_drift, write_drift_outputs
 from drift_testbed.scenario import scenario_from_dict, switch_plant
@@ -43,7 +43,8 @@ def execute_run(task: dict) -> dict:
         rrd = tmp / "failure.rrd"
         try:
             sc = build_scenario(task["scenario_text"], task["scenario_source"],
-                                list(task["overrides"]), task.get("plant"))
+                                list(task["overrides"]), task.get("plant"),
+                                task.get("scenario_patch"))
             if sc.kind != "drift":
                 raise ConfigError(f"{sc.source}: sweeps need kind = 'drift', got {sc.kind!r}")
             observer = _recording_observer(rrd) if task["record"] else None
@@ -72,13 +73,34 @@ def execute_run(task: dict) -> dict:
     return out
 
 
-def build_scenario(text: str, source: str, overrides: list[str], plant: str | None = None):
-    """A sweep run's scenario from the scenario text, its overrides and an optional plant
-    switch (the same in the parent, which checks every run up front, and in workers)."""
+def run_task(plan, text: str, source: str, plant: str | None, *, plots: bool = False,
+             record: bool = False, keep: list[str] | None = None) -> dict:
+    """execute_run's task for a RunPlan (sweep.plan) of the scenario text from `source`."""
+    task = {"run_id": plan.run_id, "scenario_text": text, "scenario_source": source,
+            "overrides": list(plan.overrides), "scenario_patch": plan.scenario_patch,
+            "plant": plant, "plots": plots, "record": record}
+    if keep is not None:
+        task["keep"] = keep
+    return task
+
+
+def plan_scenario(plan, text: str, source: str, plant: str | None = None):
+    """The scenario of a RunPlan, as its worker builds it (checked up front by callers)."""
+    return build_scenario(text, source, list(plan.overrides), plant, plan.scenario_patch)
+
+
+def build_scenario(text: str, source: str, overrides: list[str], plant: str | None = None,
+                   patch: dict | None = None):
+    """A sweep run's scenario from the scenario text, its overrides, an optional plant
+    switch and fields given as data (`patch`, set last), the same in the parent, which
+    checks every run up front, and in workers."""
     data = parse_toml(text, source)
     if plant is not None:
         data, _ = switch_plant(data, plant)
-    return scenario_from_dict(apply_overrides(data, overrides), source)
+    data = apply_overrides(data, overrides)
+    if patch:
+        data = apply_patch(data, patch)
+    return scenario_from_dict(data, source)
 
 
 def _recording_observer(path: Path):

@@ -105,6 +105,8 @@ class RunPlan:
     seed: int
     params: dict  # varied name -> value
     overrides: tuple[str, ...]  # everything applied to the scenario, in order
+    # scenario fields given as data, set after the overrides (a population's driver)
+    scenario_patch: dict | None = None
 
 
 @functools.cache
@@ -125,12 +127,14 @@ def code_fingerprint() -> str:
 
 
 def run_id_of(index: int, scenario_text: str, overrides: Iterable[str], plant: str,
-              tag: str = "") -> str:
+              tag: str = "", scenario_patch: dict | None = None) -> str:
     """'<index>-[<tag>-]<hash>'. The id hashes what determines the run, so resuming into a
     DIR whose sweep (or scenario file, plant, or code) changed recomputes instead of
     reusing stale results; tag names a run's role (e.g. "oracle")."""
-    h = hashlib.sha1(json.dumps([scenario_text, list(overrides), plant,
-                                 code_fingerprint()]).encode()).hexdigest()
+    what = [scenario_text, list(overrides), plant, code_fingerprint()]
+    if scenario_patch is not None:
+        what.append(scenario_patch)
+    h = hashlib.sha1(json.dumps(what).encode()).hexdigest()
     return f"{index:04d}-{tag + '-' if tag else ''}{h[:10]}"
 
 

@@ -34,7 +34,9 @@ from drift_testbed.sweep.execute import (
     build_scenario,
     dask_results,
     local_results,
+    plan_scenario,
     recording_available,
+    run_task,
 )
 from drift_testbed.sweep.plan import Vary, expand_all, plan_runs
 from drift_testbed.sweep.plots import sweep_figures
@@ -75,7 +77,7 @@ def run_sweep(scenario_path: Path, varies: list[Vary], out: Path, *,
     # Every run's scenario is built once here, so a bad key or value stops the sweep
     # before any work (exit 2), not in a worker minutes later; the first run's plant is
     # built too (a model that does not compile is then one line, not N failed runs).
-    scenarios = [build_scenario(text, source, list(p.overrides), plant) for p in plans]
+    scenarios = [plan_scenario(p, text, source, plant) for p in plans]
     if scenarios:
         scenarios[0].build_plant()
     if record_failures and not recording_available():
@@ -114,9 +116,7 @@ def _execute_sweep(out: Path, plans, text: str, source: str, nominal, varies, ba
     done = set(scan.reusable)
     todo = [p for p in plans if p.run_id not in done]
     by_id = {p.run_id: p for p in plans}
-    tasks = [{"run_id": p.run_id, "scenario_text": text, "scenario_source": source,
-              "overrides": list(p.overrides), "plant": plant, "plots": plots,
-              "record": record_failures}
+    tasks = [run_task(p, text, source, plant, plots=plots, record=record_failures)
              for p in todo]
     finished = len(done)
     failed = sum(not scan.reusable[i].record["success"] for i in done)
@@ -147,15 +147,13 @@ def _execute_sweep(out: Path, plans, text: str, source: str, nominal, varies, ba
         if oracle and not interrupted:
             told = oracle_mod.oracle_plans(plans, rows, text, spec_of_plant, nominal.vehicle)
             for p in told:  # a bad oracle override is one line before any oracle work
-                build_scenario(text, source, list(p.overrides), plant)
+                plan_scenario(p, text, source, plant)
             told_scan = scan_store(runs_dir, told)
             left = [p for p in told if p.run_id not in told_scan.reusable]
             report(f", {len(left)} oracle runs" if left else "")
             more_lost, interrupted = execute_tasks(
-                [{"run_id": p.run_id, "scenario_text": text, "scenario_source": source,
-                  "overrides": list(p.overrides), "plant": plant, "plots": False,
-                  "record": False}
-                 for p in left], {p.run_id: p for p in told}, runs_dir, workers=workers,
+                [run_task(p, text, source, plant) for p in left],
+                {p.run_id: p for p in told}, runs_dir, workers=workers,
                 scheduler=scheduler)
             lost += more_lost
             oracle_mod.attribute(rows, plans, told, collect_rows(out, told))

@@ -47,6 +47,8 @@ def store_run(runs_dir: Path, plan, res: dict) -> None:
               "task": verdict.get("task"), "failed_criteria": verdict.get("failed", ["error"]),
               "criteria": {c["name"]: c["passed"] for c in verdict.get("criteria", [])},
               "error": res["error"], "metrics": metrics_row(m)}
+    if plan.scenario_patch is not None:
+        record["scenario_patch"] = plan.scenario_patch
     files = dict(res["files"])
     files[RUN_RECORD] = json_text(record).encode()
     write_run_folder(runs_dir / plan.run_id, files, kind="drift",
