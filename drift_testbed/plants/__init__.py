@@ -27,6 +27,7 @@ from drift_testbed.plants.api import PlanarState, Plant, PlantCapabilities, Whee
 from drift_testbed.plants.common import (
     CommonPlantParams,
     FrictionStep,
+    SteerByWireParams,
     after_friction_step,
     finite_command,
 )
@@ -50,6 +51,7 @@ __all__ = [
     "PlantCapabilities",
     "PlantSpec",
     "StateError",
+    "SteerByWireParams",
     "WheelData",
     "after_friction_step",
     "builtin_plant_names",

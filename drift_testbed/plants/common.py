@@ -92,6 +92,45 @@ class CommonPlantParams:
                 f"{MIN_FRICTION_SCALE} (the friction after the step; wet ice)")
 
 
+@dataclasses.dataclass(frozen=True)
+class SteerByWireParams(CommonPlantParams):
+    """CommonPlantParams plus the steer-by-wire actuator and the aerodynamic drag of the
+    plants that model them (MuJoCo, double-track, CommonRoad), declared once with one
+    bound each:
+
+    | field | unit | meaning |
+    | --- | --- | --- |
+    | steering_bandwidth_hz | Hz | corner frequency of the first-order steering actuator |
+    | steering_rate_limit_radps | rad/s | road-wheel angle rate limit of the steer-by-wire |
+    | steering_delay_s | s | pure delay of the steering command (0 = none) |
+    | drag_area_m2 | m^2 | aerodynamic C_d A at the CoG (0 = no drag) |
+    | air_density_kgpm3 | kg/m^3 | for the drag force |
+
+    Defaults: the MuJoCo car's (10 Hz steering filter; 2 rad/s road wheel, ~2400 deg/s at
+    the steering wheel, a fast steer-by-wire rack like Stanford MARTY's, which binds only
+    if the controller asks for more; C_d A 0.5 m^2 of a mid-size EV sedan).
+    """
+
+    steering_bandwidth_hz: float = 10.0
+    steering_rate_limit_radps: float = 2.0
+    steering_delay_s: float = 0.0
+    drag_area_m2: float = 0.5
+    air_density_kgpm3: float = 1.2
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        # 0.5 Hz (a 0.3 s time constant) is slower than any power-steering rack, and the
+        # plants integrate the filter at 1 kHz, exact to 100 Hz
+        require_range(self, "steering_bandwidth_hz", 0.5, 100.0, unit="Hz",
+                      why="0.5 Hz is slower than any steering rack; integrated at 1 kHz")
+        # beyond these the numbers describe no road car (a rack at 100 rad/s is a step)
+        require_range(self, "steering_rate_limit_radps", 0.0, 100.0, low_open=True,
+                      unit="rad/s")
+        require_range(self, "steering_delay_s", 0.0, 1.0, unit="s")
+        require_range(self, "drag_area_m2", 0.0, 20.0, unit="m^2")
+        require_range(self, "air_density_kgpm3", 0.0, 10.0, low_open=True, unit="kg/m^3")
+
+
 #: the two fields of the friction step (capability PlantCapabilities.friction_step)
 FRICTION_STEP_FIELDS = ("friction_step_time_s", "friction_step_scale")
 

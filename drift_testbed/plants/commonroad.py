@@ -58,8 +58,8 @@ from controller.validation import require, require_range
 from controller.vehicle import MotorParams, VehicleParams
 from drift_testbed.plants.api import PlanarState, Plant, PlantCapabilities, WheelData
 from drift_testbed.plants.common import (
-    CommonPlantParams,
     FrictionStep,
+    SteerByWireParams,
     after_friction_step,
     finite_command,
 )
@@ -79,8 +79,8 @@ MAX_SUBSTEPS = 200
 
 
 @dataclasses.dataclass(frozen=True)
-class CommonRoadPlantParams(CommonPlantParams):
-    """CommonPlantParams plus:
+class CommonRoadPlantParams(SteerByWireParams):
+    """SteerByWireParams plus:
 
     | field | unit | meaning |
     | --- | --- | --- |
@@ -89,12 +89,9 @@ class CommonRoadPlantParams(CommonPlantParams):
     | tyre_mu | - | tyre peak friction p_dx1 = p_dy1; 0 = stock (1.1739 / 1.0489) |
     | tyre_mirror_symmetric | - | zero r_vy1, r_by3, r_hx1: left and right turns alike (docs) |
     | wheel_inertia_kgm2 | kg m^2 | spin inertia of each lumped axle wheel (one value for both) |
-    | steering_rate_limit_radps | rad/s | road-wheel angle rate limit of the steer-by-wire |
-    | steering_bandwidth_hz | Hz | corner frequency of the first-order steering lag |
-    | steering_delay_s | s | pure delay of the steering command (0 = none) |
     | max_road_wheel_angle_rad | rad | road-wheel angle limit (commands are clamped to it) |
-    | drag_area_m2 | m^2 | aerodynamic C_d A at the CoG (0 = no drag) |
-    | air_density_kgpm3 | kg/m^3 | for the drag force |
+
+    and the steer-by-wire and drag fields of SteerByWireParams (the MuJoCo car's values).
 
     friction_scale multiplies the tyre's peak friction on both axles (cornering and
     slip stiffness unchanged). front_friction_scale / rear_friction_scale must stay 1:
@@ -112,13 +109,7 @@ class CommonRoadPlantParams(CommonPlantParams):
     tyre_mirror_symmetric: bool = True
     # 2 x 1.7 kg m^2 (two BMW wheels per axle) + 0.03 kg m^2 rotor x 9^2 (the MuJoCo car's)
     wheel_inertia_kgm2: float = 5.83
-    # steering actuator and drag: the MuJoCo car's values
-    steering_rate_limit_radps: float = 2.0
-    steering_bandwidth_hz: float = 10.0
-    steering_delay_s: float = 0.0
-    max_road_wheel_angle_rad: float = 0.6
-    drag_area_m2: float = 0.5
-    air_density_kgpm3: float = 1.2
+    max_road_wheel_angle_rad: float = 0.6  # the MuJoCo car's steering servo range
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -129,14 +120,7 @@ class CommonRoadPlantParams(CommonPlantParams):
                 f"must be 0 (stock tyre) or in [0.3, 2], got {self.tyre_mu!r}")
         require_range(self, "wheel_inertia_kgm2", 0.05, 50.0, unit="kg m^2",
                       why="a lumped axle wheel (+ motor rotor)")
-        # the MuJoCo car's bounds: beyond them the numbers describe no road car
-        require_range(self, "steering_rate_limit_radps", 0.0, 100.0, low_open=True,
-                      unit="rad/s")
-        require_range(self, "steering_bandwidth_hz", 0.0, 100.0, low_open=True, unit="Hz")
-        require_range(self, "steering_delay_s", 0.0, 1.0, unit="s")
         require_range(self, "max_road_wheel_angle_rad", 0.0, 1.0, low_open=True, unit="rad")
-        require_range(self, "drag_area_m2", 0.0, 20.0, unit="m^2")
-        require_range(self, "air_density_kgpm3", 0.0, 10.0, low_open=True, unit="kg/m^3")
         for name in ("front_friction_scale", "rear_friction_scale"):
             require(getattr(self, name) == 1.0, self, name,
                     "must be 1 on the commonroad plant (vehicle_dynamics_std has one tyre "

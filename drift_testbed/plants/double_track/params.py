@@ -9,12 +9,12 @@ from __future__ import annotations
 import dataclasses
 
 from controller.validation import require_range
-from drift_testbed.plants.common import CommonPlantParams
+from drift_testbed.plants.common import SteerByWireParams
 
 
 @dataclasses.dataclass(frozen=True)
-class DoubleTrackPlantParams(CommonPlantParams):
-    """CommonPlantParams plus:
+class DoubleTrackPlantParams(SteerByWireParams):
+    """SteerByWireParams (the steer-by-wire and drag fields) plus:
 
     | field | unit | meaning |
     | --- | --- | --- |
@@ -36,12 +36,7 @@ class DoubleTrackPlantParams(CommonPlantParams):
     | wheel_radius_m | m | rolling radius of every wheel |
     | wheel_inertia_kgm2 | kg m^2 | spin inertia of each wheel |
     | rotor_inertia_kgm2 | kg m^2 | motor rotor inertia (x gear^2 on the differential carrier) |
-    | steering_bandwidth_hz | Hz | corner frequency of the first-order steering actuator |
-    | steering_rate_limit_radps | rad/s | road-wheel angle rate limit of the steer-by-wire |
-    | steering_delay_s | s | pure delay of the steering command |
     | steering_limit_rad | rad | largest road-wheel angle command |
-    | drag_area_m2 | m^2 | aerodynamic C_d A at the CoG (0: no drag) |
-    | air_density_kgpm3 | kg/m^3 | for the drag force |
 
     The car itself is Table I (controller.vehicle defaults) and MotorParams, not the
     scenario's [vehicle] (that is the controller's model): the CommonPlantParams fields
@@ -77,13 +72,7 @@ class DoubleTrackPlantParams(CommonPlantParams):
     wheel_radius_m: float = 0.33  # MotorParams.wheel_radius_m, 235/45 R18
     wheel_inertia_kgm2: float = 1.2  # MuJoCo rwd_car README: 25 kg wheel + tyre, k 0.22 m
     rotor_inertia_kgm2: float = 0.03  # MuJoCo rwd_car README (2.43 kg m^2 at the carrier)
-    steering_bandwidth_hz: float = 10.0  # the MuJoCo car's steering filter
-    # 2 rad/s road wheel, a fast steer-by-wire rack (Stanford MARTY), as the MuJoCo car
-    steering_rate_limit_radps: float = 2.0
-    steering_delay_s: float = 0.0
     steering_limit_rad: float = 0.6  # the MuJoCo car's steering servo range
-    drag_area_m2: float = 0.5  # C_d A of the MuJoCo car's wrapper (mid-size EV sedan)
-    air_density_kgpm3: float = 1.2
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -112,9 +101,4 @@ class DoubleTrackPlantParams(CommonPlantParams):
         r(self, "wheel_radius_m", 0.2, 0.5, unit="m")
         r(self, "wheel_inertia_kgm2", 0.3, 5.0, unit="kg m^2")
         r(self, "rotor_inertia_kgm2", 0.0, 0.2, unit="kg m^2")
-        r(self, "steering_bandwidth_hz", 0.5, 100.0, unit="Hz")
-        r(self, "steering_rate_limit_radps", 0.0, 100.0, low_open=True, unit="rad/s")
-        r(self, "steering_delay_s", 0.0, 1.0, unit="s")
         r(self, "steering_limit_rad", 0.1, 1.0, unit="rad")
-        r(self, "drag_area_m2", 0.0, 20.0, unit="m^2")
-        r(self, "air_density_kgpm3", 0.0, 10.0, low_open=True, unit="kg/m^3")
