@@ -35,6 +35,7 @@ from drift_testbed.config import (
 )
 from drift_testbed.controllers.registry import DEFAULT_CONTROLLER, get_controller_spec
 from drift_testbed.plants.registry import get_plant_spec, not_modelled
+from drift_testbed.plants.timing import plant_steps_per_sample
 from drift_testbed.resources import scenarios_dir
 from drift_testbed.tasks.api import Task
 from drift_testbed.tasks.registry import DEFAULT_TASKS, get_task_spec
@@ -302,7 +303,7 @@ def scenario_from_dict(data: dict, source: str) -> Scenario:
                                                   **sections["estimator"]},
                       f"{where}: estimator")
     driver = build(DriverTable, sections["driver"], f"{where}: driver")
-    check_time_base(nmpc.sample_time_s, plant_spec.plant_timestep_s(plant), where)
+    plant_steps_per_sample(nmpc.sample_time_s, plant_spec.plant_timestep_s(plant), where)
     step_s = getattr(plant, "friction_step_time_s", None)
     if step_s is not None and step_s >= run.duration_s:
         raise ConfigError(f"{where}: plant.friction_step_time_s: {step_s:g} s is not before "
@@ -356,25 +357,6 @@ def check_plant_fields(spec, plant_data: dict, where: str) -> None:
     for key in plant_data:
         if key in unmodelled:
             raise ConfigError(f"{where}: plant.{key}: {not_modelled(spec, key)}")
-
-
-# a plant step of 0.1 us at 100 Hz; the plants step at 1 kHz (10 per sample)
-MAX_PLANT_STEPS_PER_SAMPLE = 1e5
-
-
-def check_time_base(sample_time_s: float, plant_step_s: float, where: str) -> None:
-    """The controller samples every whole number (>= 1) of plant steps: rounding would let
-    the plant clock drift from the controller clock, and a sample shorter than a plant
-    step would freeze the plant."""
-    ratio = sample_time_s / plant_step_s
-    if not ratio <= MAX_PLANT_STEPS_PER_SAMPLE:  # a tiny plant step: inf or a run of days
-        raise ConfigError(f"{where}: plant.timestep_s: {plant_step_s:g} s is more than "
-                          f"{MAX_PLANT_STEPS_PER_SAMPLE:g} plant steps per controller sample "
-                          f"({sample_time_s:g} s): the run would not end")
-    n = round(ratio)
-    if n < 1 or abs(ratio - n) > 1e-9 * ratio:
-        raise ConfigError(f"{where}: nmpc.sample_time_s: {sample_time_s:g} s is not a whole "
-                          f"multiple (>= 1) of the plant step {plant_step_s:g} s")
 
 
 def builtin_scenarios() -> dict[str, Path]:

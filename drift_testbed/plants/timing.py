@@ -9,6 +9,28 @@ from controller.errors import ConfigError
 from drift_testbed.plants.api import PlanarState, Plant
 
 STEPS_PER_SAMPLE = 10  # inputs change at 100 Hz on a 1 kHz plant, as the controller's do
+# a plant step of 0.1 us at 100 Hz; the plants step at 1 kHz (10 per sample)
+MAX_PLANT_STEPS_PER_SAMPLE = 1e5
+
+
+def plant_steps_per_sample(sample_time_s: float, plant_timestep_s: float,
+                           where: str = "") -> int:
+    """The whole number (>= 1) of plant steps in a controller sample, or a ConfigError
+    (naming `where`): rounding would let the plant clock drift from the controller's, and
+    a sample shorter than a plant step would freeze the plant. The scenario checks it on
+    loading, the closed loop when it starts."""
+    at = f"{where}: " if where else ""
+    ratio = sample_time_s / plant_timestep_s
+    if not ratio <= MAX_PLANT_STEPS_PER_SAMPLE:  # a tiny plant step: inf or a run of days
+        raise ConfigError(f"{at}plant.timestep_s: {plant_timestep_s:g} s is more than "
+                          f"{MAX_PLANT_STEPS_PER_SAMPLE:g} plant steps per controller sample "
+                          f"({sample_time_s:g} s): the run would not end")
+    n = int(round(ratio))
+    if n < 1 or abs(ratio - n) > 1e-9 * max(1.0, ratio):
+        raise ConfigError(f"{at}nmpc.sample_time_s: {sample_time_s:g} s is not a whole "
+                          f"multiple (>= 1) of the plant step {plant_timestep_s:g} s, or the "
+                          "plant clock drifts from the controller's")
+    return n
 
 
 def scripted_real_time_factor(plant: Plant, duration_s: float) -> float:
