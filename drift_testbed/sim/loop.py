@@ -23,6 +23,7 @@ from controller.errors import ConfigError, StateError
 from drift_testbed.controllers.api import Controller
 from drift_testbed.events import Event, EventKind, Level, Termination
 from drift_testbed.plants.api import Plant
+from drift_testbed.plants.timing import plant_steps_per_sample
 from drift_testbed.sim.interrupt import SigintFlag, interrupt_text
 from drift_testbed.sim.observer import RunInfo, RunObserver
 from drift_testbed.sim.recorder import Recorder
@@ -60,17 +61,6 @@ class LoopResult:
     plant_label: str = ""
     #: what `score` made of the run (metrics.json), None without one
     metrics: dict | None = None
-
-
-def plant_steps_per_sample(sample_time_s: float, plant_timestep_s: float) -> int:
-    """The integer number of plant steps in a controller sample (ConfigError if none)."""
-    ratio = sample_time_s / plant_timestep_s
-    n = int(round(ratio))
-    if n < 1 or abs(ratio - n) > 1e-9 * max(1.0, ratio):
-        raise ConfigError(
-            f"nmpc.sample_time_s: {sample_time_s} s must be a whole multiple (>= 1) of the "
-            f"plant step {plant_timestep_s} s, or the plant clock drifts from the controller's")
-    return n
 
 
 def run_closed_loop(plant: Plant, controller: Controller, duration_s: float, *,
