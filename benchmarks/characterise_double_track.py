@@ -20,7 +20,7 @@ import numpy as np
 
 from drift_testbed.plants.double_track import DoubleTrackPlant, DoubleTrackPlantParams
 from drift_testbed.plants.double_track import characterise as ch
-from drift_testbed.plants.double_track.plant import plant_real_time_factor
+from drift_testbed.plants.timing import plant_real_time_factor
 
 
 def _params(pairs: list[str]) -> DoubleTrackPlantParams:
@@ -69,8 +69,8 @@ def characterise(params: DoubleTrackPlantParams) -> tuple[dict, dict]:
     sweeps["spin"] = spin
     out["power_oversteer_15mps"] = _summary(ch.power_oversteer(plant()))
     out["same_turn_no_throttle"] = _summary(ch.power_oversteer(plant(), throttle_pct=0.0))
-    plant_real_time_factor(1.0, params)  # warm-up
-    out["plant_real_time_factor"] = round(plant_real_time_factor(20.0, params), 1)
+    plant_real_time_factor("double-track", 1.0, params)  # warm-up
+    out["plant_real_time_factor"] = round(plant_real_time_factor("double-track", 20.0, params), 1)
     return out, sweeps
 
 

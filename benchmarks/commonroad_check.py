@@ -36,8 +36,8 @@ from drift_testbed.plants.commonroad import (
     CommonRoadPlant,
     CommonRoadPlantParams,
     package_params,
-    plant_real_time_factor,
 )
+from drift_testbed.plants.timing import plant_real_time_factor
 
 KMH_100_MPS = 100.0 / 3.6
 SPIN_RAD = 0.5
@@ -282,8 +282,9 @@ def characterise(params: CommonRoadPlantParams | None = None, quick: bool = Fals
         say("power oversteer for the CoG-height / tyre choices")
         out["power_oversteer_choices"] = power_oversteer_choices(params)
     say("real-time factor")
-    plant_real_time_factor(1.0, params)  # warm-up
-    out["plant_real_time_factor"] = plant_real_time_factor(5.0 if quick else 20.0, params)
+    plant_real_time_factor("commonroad", 1.0, params)  # warm-up
+    out["plant_real_time_factor"] = plant_real_time_factor("commonroad",
+                                                           5.0 if quick else 20.0, params)
     return out
 
 

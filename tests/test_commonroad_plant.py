@@ -17,8 +17,8 @@ from drift_testbed.plants.commonroad import (
     CommonRoadPlantParams,
     axle_state,
     package_params,
-    plant_real_time_factor,
 )
+from drift_testbed.plants.timing import plant_real_time_factor
 
 
 def _hold(plant, v_ref):
@@ -314,7 +314,7 @@ def test_invalid_states_raise():
 
 
 def test_real_time_factor_benchmark_runs():
-    assert plant_real_time_factor(0.05) > 0
+    assert plant_real_time_factor("commonroad", 0.05) > 0
 
 
 def test_run_paper_drift_on_commonroad(tmp_path):

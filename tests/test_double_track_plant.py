@@ -16,7 +16,7 @@ from drift_testbed.plants import get_plant_spec, make_plant, plant_names
 from drift_testbed.plants.api import PlanarState
 from drift_testbed.plants.double_track import DoubleTrackPlant, DoubleTrackPlantParams, model
 from drift_testbed.plants.double_track import characterise as ch
-from drift_testbed.plants.double_track.plant import plant_real_time_factor
+from drift_testbed.plants.timing import plant_real_time_factor
 
 TABLE_I = VehicleParams()
 G = TABLE_I.gravity_mps2
@@ -311,7 +311,7 @@ def test_perturbations_reach_the_car():
 
 def test_real_time_factor_benchmark_runs():
     # speed is reported by benchmarks/characterise_double_track.py, not asserted here
-    rtf = plant_real_time_factor(duration_s=0.5)
+    rtf = plant_real_time_factor("double-track", duration_s=0.5)
     assert math.isfinite(rtf) and rtf > 0
 
 

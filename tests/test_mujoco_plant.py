@@ -14,8 +14,9 @@ from drift_testbed.characterise import manoeuvres
 from drift_testbed.plants.api import PlanarState
 from drift_testbed.plants.mujoco import characterise as ch
 from drift_testbed.plants.mujoco.params import MujocoPlantParams
-from drift_testbed.plants.mujoco.plant import MujocoPlant, plant_real_time_factor
+from drift_testbed.plants.mujoco.plant import MujocoPlant
 from drift_testbed.plants.mujoco.variants import available_models, build_model, mass_properties
+from drift_testbed.plants.timing import plant_real_time_factor
 
 TABLE_I = VehicleParams()
 G = TABLE_I.gravity_mps2
@@ -246,5 +247,5 @@ def test_power_oversteer_spins_and_the_same_turn_without_throttle_does_not(plant
 def test_real_time_factor_benchmark_runs():
     # Speed itself is measured by `drift-testbed bench` / benchmarks/bench_plant.py, not
     # asserted here (shared machines are noisy): this only checks the benchmark works.
-    rtf = plant_real_time_factor(duration_s=0.5)
+    rtf = plant_real_time_factor("mujoco", duration_s=0.5)
     assert math.isfinite(rtf) and rtf > 0

@@ -66,7 +66,6 @@ from drift_testbed.plants.common import (
 from drift_testbed.plants.perturbations import COMMON
 from drift_testbed.plants.registry import PlantSpec
 from drift_testbed.plants.sensors import DelayedNoisySensor
-from drift_testbed.plants.timing import scripted_real_time_factor
 
 #: the package's gravity (vehicle_dynamics_std uses 9.81 m/s^2 internally)
 GRAVITY_MPS2 = 9.81
@@ -500,13 +499,6 @@ class CommonRoadPlant(Plant):
             lateral_force_n=ax.lateral_force_n,
             in_contact=ax.normal_load_n > 0.0,
         )
-
-
-def plant_real_time_factor(duration_s: float = 10.0,
-                           params: CommonRoadPlantParams | None = None) -> float:
-    """Simulated / wall time of this plant alone at 1 kHz with the scripted input of
-    drift_testbed.plants.timing (the same for every plant)."""
-    return scripted_real_time_factor(CommonRoadPlant(params), duration_s)
 
 
 SPEC = PlantSpec(

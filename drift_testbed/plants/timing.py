@@ -7,6 +7,7 @@ import time
 
 from controller.errors import ConfigError
 from drift_testbed.plants.api import PlanarState, Plant
+from drift_testbed.plants.registry import make_plant
 
 STEPS_PER_SAMPLE = 10  # inputs change at 100 Hz on a 1 kHz plant, as the controller's do
 # a plant step of 0.1 us at 100 Hz; the plants step at 1 kHz (10 per sample)
@@ -31,6 +32,12 @@ def plant_steps_per_sample(sample_time_s: float, plant_timestep_s: float,
                           f"multiple (>= 1) of the plant step {plant_timestep_s:g} s, or the "
                           "plant clock drifts from the controller's")
     return n
+
+
+def plant_real_time_factor(plant_name: str, duration_s: float = 10.0, params=None) -> float:
+    """Simulated / wall time of the registered plant `plant_name` alone at its own step
+    (params None: its defaults), with the scripted input below (the same for every plant)."""
+    return scripted_real_time_factor(make_plant(plant_name, params), duration_s)
 
 
 def scripted_real_time_factor(plant: Plant, duration_s: float) -> float:
