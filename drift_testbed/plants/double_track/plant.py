@@ -22,7 +22,6 @@ from drift_testbed.plants.common import FrictionStep, after_friction_step, finit
 from drift_testbed.plants.double_track import model
 from drift_testbed.plants.double_track.params import DoubleTrackPlantParams
 from drift_testbed.plants.sensors import DelayedNoisySensor
-from drift_testbed.plants.timing import scripted_real_time_factor
 
 CHUNK = 10  # plant steps fused into one call (a controller sample at 100 Hz / 1 kHz)
 # Beyond these the model is outside what it describes (the motor stops producing torque
@@ -288,10 +287,3 @@ def _reset_function(k: model.CarConstants) -> ca.Function:
     tana = -vyw / ca.fmax(ca.fabs(vxw), k.v_min_mps)
     out = ca.horzcat(omega, ca.DM.zeros(4), tana)
     return ca.Function("double_track_reset", [v], [out])
-
-
-def plant_real_time_factor(duration_s: float = 10.0,
-                           params: DoubleTrackPlantParams | None = None) -> float:
-    """Simulated / wall time of this plant alone at 1 kHz with the scripted input of
-    drift_testbed.plants.timing (the same for every plant)."""
-    return scripted_real_time_factor(DoubleTrackPlant(params), duration_s)

@@ -36,7 +36,6 @@ from drift_testbed.plants.mujoco.params import MujocoPlantParams
 from drift_testbed.plants.mujoco.tyre import ContactCounter, TyreSchedule
 from drift_testbed.plants.mujoco.variants import CHASSIS, CORNERS, FRONT, REAR, build_model
 from drift_testbed.plants.sensors import DelayedNoisySensor
-from drift_testbed.plants.timing import scripted_real_time_factor
 
 SETTLE_S = 1.0
 # plant steps per compiled call when the delayed sensor needs every step's state
@@ -531,10 +530,3 @@ class MujocoPlant(Plant):
         for name in ("qpos", "qvel", "act"):
             if not np.isfinite(getattr(d, name)).all():
                 raise StateError(f"non-finite MuJoCo {name} during {where} at t={d.time:.3f} s")
-
-
-def plant_real_time_factor(duration_s: float = 10.0,
-                           params: MujocoPlantParams | None = None) -> float:
-    """Simulated / wall time of this plant alone at 1 kHz with the scripted input of
-    drift_testbed.plants.timing (the same for every plant)."""
-    return scripted_real_time_factor(MujocoPlant(params), duration_s)
