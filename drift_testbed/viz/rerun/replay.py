@@ -10,7 +10,6 @@ runs without archived plans or wheel data get none.
 
 from __future__ import annotations
 
-import csv
 import json
 from pathlib import Path
 
@@ -25,7 +24,7 @@ from drift_testbed.plants import get_plant_spec, make_plant
 from drift_testbed.plants.api import PlantCapabilities, WheelData
 from drift_testbed.plants.mujoco.params import MujocoPlantParams
 from drift_testbed.plants.mujoco.variants import build_model
-from drift_testbed.run_folder import read_json_object
+from drift_testbed.run_folder import read_json_object, read_timeseries
 from drift_testbed.sim.archive import WHEEL_FIELDS
 from drift_testbed.sim.observer import RunInfo
 from drift_testbed.viz.rerun.common import (
@@ -66,11 +65,6 @@ class _ReplayPlant:
             self._wheel_row = max(int(np.searchsorted(samples, k, side="right")) - 1, 0)
 
 
-def read_timeseries(path: Path) -> list[dict]:
-    with open(path, newline="") as fh:
-        return list(csv.DictReader(fh))
-
-
 def _stored_event(e: dict) -> Event:
     """An event of metrics.json (kind and level stored since the typed outcomes)."""
     kinds = {k.value: k for k in EventKind}
@@ -87,12 +81,8 @@ def replay(run_dir: str | Path, rrd_path: str | Path, scene_every: int = DEFAULT
     Returns a summary {samples, scene_frames, has_car, car, plans, wheels, events}.
     """
     run_dir = Path(run_dir)
-    ts_path = run_dir / "timeseries.csv"
-    if not ts_path.is_file():
-        raise ConfigError(f"replay: {ts_path} not found (is {run_dir} a finished run folder?)")
-    rows = read_timeseries(ts_path)
-    if not rows or "time_s" not in rows[0]:
-        raise ConfigError(f"replay: {ts_path} has no samples or no time_s column")
+    columns = read_timeseries(run_dir, "replay")  # the run folder's one CSV reader
+    samples = len(columns["time_s"])
     metrics = {}
     if (run_dir / "metrics.json").is_file():
         metrics = json.loads((run_dir / "metrics.json").read_text())
@@ -101,9 +91,9 @@ def replay(run_dir: str | Path, rrd_path: str | Path, scene_every: int = DEFAULT
         with np.load(run_dir / "states.npz") as f:
             npz = {k: np.array(f[k]) for k in f.files}
     qpos = npz.get("qpos")
-    if qpos is not None and len(qpos) < len(rows):
+    if qpos is not None and len(qpos) < samples:
         raise ConfigError(f"replay: states.npz has {len(qpos)} samples, timeseries.csv "
-                          f"{len(rows)}")
+                          f"{samples}")
     model, car = None, "box"
     if qpos is not None:
         model, car = _run_model(run_dir, npz, qpos.shape[1])
@@ -120,8 +110,8 @@ def replay(run_dir: str | Path, rrd_path: str | Path, scene_every: int = DEFAULT
     events = [_stored_event(e) for e in metrics.get("events", [])]
     for e in events:
         obs.on_event(e)
-    for k, text_row in enumerate(rows):
-        row = {key: to_float(value) for key, value in text_row.items()}
+    for k in range(samples):
+        row = {key: float(values[k]) for key, values in columns.items()}
         if qpos is not None:
             plant._qpos = qpos[k]
         plant.at_sample(k)
