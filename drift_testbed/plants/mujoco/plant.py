@@ -47,7 +47,8 @@ _WARNING_NAMES = {
 }
 
 
-def _quat_yaw(yaw: float) -> np.ndarray:
+def yaw_quaternion(yaw: float) -> np.ndarray:
+    """MuJoCo's (w, x, y, z) quaternion of a rotation by `yaw` about the vertical."""
     return np.array([math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)])
 
 
@@ -209,7 +210,7 @@ class MujocoPlant(Plant):
         self._friction_step.reset()
         m.pair_friction[self._tyre_pairs] = self._pair_friction
         yaw = state.heading_rad
-        quat = _quat_mul(_quat_yaw(yaw), self._settled_tilt)
+        quat = _quat_mul(yaw_quaternion(yaw), self._settled_tilt)
         rot = _quat_mat(quat)
         cog_offset = rot @ self._cog_local
         d.qpos[0:3] = [state.x_m - cog_offset[0], state.y_m - cog_offset[1], self._settled_z]
