@@ -22,6 +22,7 @@ import threading
 import numpy as np
 
 from controller.errors import ConfigError
+from drift_testbed.plants.mujoco.plant import yaw_quaternion
 from drift_testbed.plants.mujoco.variants import build_model
 from drift_testbed.sim.observer import RunObserver
 
@@ -66,10 +67,6 @@ def check_display() -> None:
     if problem:
         raise ConfigError(f"the viewer cannot open: {problem}; use --headless (with --input "
                           "script:FILE or gamepad), or run under xvfb-run")
-
-
-def _quat_yaw(yaw: float) -> np.ndarray:
-    return np.array([math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)])
 
 
 class ViewerObserver(RunObserver):
@@ -229,7 +226,7 @@ class ViewerObserver(RunObserver):
         if self._proxy:
             x, y, heading, wheel = pose
             d.qpos[0:2] = (x, y)
-            d.qpos[3:7] = _quat_yaw(heading)
+            d.qpos[3:7] = yaw_quaternion(heading)
             for adr in self._steer_qpos:
                 d.qpos[adr] = wheel
         else:
