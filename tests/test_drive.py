@@ -454,3 +454,41 @@ def test_no_gamepad_is_one_line():
         pytest.skip("a gamepad is connected")
     finally:
         source.close()
+
+
+def test_a_slow_paced_drive_stops_at_ctrl_c_within_a_slice():
+    from drift_testbed.drivers.live import SLEEP_SLICE_S, Pacer, PacingSettings
+    from drift_testbed.sim.interrupt import SigintFlag
+
+    class Clock:
+        now = 0.0
+
+        def __call__(self):
+            return self.now
+
+        def sleep(self, dt):
+            self.slept.append(dt)
+            self.now += dt
+
+    clock = Clock()
+    clock.slept = []
+    pacer = Pacer(0.01, PacingSettings(realtime_factor=1e-6, priority="normal"),
+                  clock=clock, sleep=clock.sleep)
+    with SigintFlag() as flag:
+        pacer.wait(0)
+        clock.sleep(0.0)
+        flag.requested = True  # Ctrl-C during the 10 000 s wait for sample 1
+        pacer.wait(1)
+    assert max(clock.slept) <= SLEEP_SLICE_S and clock.now < 1.0
+
+
+def test_drive_scripts_take_a_bom_and_refuse_a_header_in_the_middle(tmp_path):
+    from drift_testbed.drivers.live import read_script
+
+    bom = tmp_path / "bom.txt"
+    bom.write_bytes("\ufeff0 0 20\n1 1 30\n".encode())
+    assert read_script(bom).throttle_pct == (20.0, 30.0)
+    mid = tmp_path / "mid.txt"
+    mid.write_text("0 0 20\ntime_s steer_wheel_rad throttle_pct\n1 1 30\n")
+    with pytest.raises(ConfigError, match="mid.txt:2: the header row may only be the first"):
+        read_script(mid)

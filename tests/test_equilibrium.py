@@ -14,6 +14,7 @@ from controller.equilibrium import EquilibriumSolver, drift_equilibrium
 from controller.errors import ConfigError
 from controller.model import planar_dynamics
 from controller.vehicle import VehicleParams
+from drift_testbed.controllers.assisted import _EquilibriumCache
 
 PAPER_MODEL = VehicleParams(sliding_friction_ratio=1.0, cog_height_m=0.0)
 
@@ -124,3 +125,11 @@ def test_cli_bad_input_exit_2_one_line(args):
     assert p.returncode == 2
     assert "Traceback" not in p.stderr
     assert len(p.stderr.strip().splitlines()) == 1
+
+
+def test_equilibrium_cache_has_nothing_outside_the_model():
+    from controller.equilibrium import EquilibriumSolver
+
+    cache = _EquilibriumCache(EquilibriumSolver())
+    assert cache.get(20.0, -1.58) is None
+    assert cache.get(20.0, -0.3) is not None  # and it recovers inside the domain

@@ -268,12 +268,13 @@ def test_selecting_a_broken_plug_in_is_one_line_and_exit_2(broken_env, tmp_path,
 
 # the modules whose cases loop over plants
 PLANT_LOOPING_TESTS = ["tests/test_plant_contract.py", "tests/test_robustness.py",
-                       "tests/test_bad_input.py", "tests/test_registry.py",
+                       "tests/test_input_scenarios.py", "tests/test_registry.py",
                        "tests/test_friction_step.py"]
 
 
 def _collected(env) -> list[str]:
-    out = subprocess.run([sys.executable, "-m", "pytest", "--collect-only", "-q",
+    # -n 0: collected in this process (the suite's addopts would start workers)
+    out = subprocess.run([sys.executable, "-m", "pytest", "--collect-only", "-q", "-n", "0",
                           "-p", "no:cacheprovider", *PLANT_LOOPING_TESTS], env=env, cwd=ROOT,
                          capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stdout[-2000:] + out.stderr[-2000:]
@@ -289,4 +290,4 @@ def test_the_suite_collects_the_same_cases_with_an_outside_plant_installed(plugi
     assert not any("toy-bicycle" in x for x in _collected(without)
                    if "test_robustness" in x)
     assert any("toy-bicycle" in x for x in opted_in if "test_robustness" in x)
-    assert any("plant[toy-bicycle]" in x for x in opted_in if "test_bad_input" in x)
+    assert any("plant[toy-bicycle]" in x for x in opted_in if "test_input_scenarios" in x)

@@ -433,3 +433,11 @@ def test_run_without_rerun_still_writes_its_outputs(monkeypatch, tmp_path, capsy
     assert not (tmp_path / "run.rrd").exists()
     for name in ("timeseries.csv", "metrics.json", "states.npz"):
         assert (tmp_path / name).is_file(), name
+
+
+def test_a_viewer_that_fails_leaves_no_empty_recording(tmp_path, capsys):
+    rc = cli.main(["run", "no-assist", "--plant", "single-track", "--out", str(tmp_path / "o"),
+                   "--quiet", "--set", "duration_s=0.3", "--connect", "notaurl",
+                   "--record", str(tmp_path / "b.rrd")])
+    assert rc == 0 and "Rerun logging disabled" in capsys.readouterr().err
+    assert not (tmp_path / "b.rrd").exists()

@@ -287,3 +287,65 @@ def test_the_lock_is_the_folders_not_the_processes(tmp_path):
             lock_output_folder(out, "second")
     with lock_output_folder(out, "again"):  # released at the end of the block
         pass
+
+
+def test_replay_refuses_a_malformed_plant_record(tmp_path, capsys):
+    run = tmp_path / "run"
+    assert cli.main(["run", "no-assist", "--plant", "single-track", "--out", str(run),
+                     "--quiet", "--set", "duration_s=0.3"]) == 0
+    (run / "plant.json").write_text("{bad")
+    rc = cli.main(["replay", str(run), "--record", str(tmp_path / "r.rrd")])
+    err = capsys.readouterr().err
+    assert rc == 2 and "plant.json: not valid JSON" in err and err.count("\n") == 1
+
+
+def _run_folder(tmp_path: Path) -> Path:
+    run = tmp_path / "run"
+    assert cli.main(["run", "no-assist", "--plant", "single-track", "--out", str(run),
+                     "--quiet", "--set", "duration_s=0.3"]) == 0
+    return run
+
+
+def _rewrite_column(run: Path, column: str, value: str) -> None:
+    lines = (run / "timeseries.csv").read_text().splitlines()
+    j = lines[0].split(",").index(column)
+    out = [lines[0]]
+    for line in lines[1:]:
+        cells = line.split(",")
+        cells[j] = value
+        out.append(",".join(cells))
+    (run / "timeseries.csv").write_text("\n".join(out) + "\n")
+
+
+@pytest.mark.parametrize("column, value", [("speed_mps", "nan"), ("x_m", "1e308"),
+                                           ("heading_rad", "")])
+def test_replay_refuses_a_pose_that_no_run_writes(tmp_path, capsys, column, value):
+    run = _run_folder(tmp_path)
+    _rewrite_column(run, column, value)
+    rc = cli.main(["replay", str(run), "--record", str(tmp_path / "r.rrd")])
+    err = capsys.readouterr().err
+    assert rc == 2 and f"column {column}:" in err and "not a finite number" in err
+    assert not (tmp_path / "r.rrd").exists()
+
+
+def test_replay_of_a_convergence_folder_says_what_it_is(tmp_path, capsys):
+    run = tmp_path / "conv"
+    assert cli.main(["run", "nominal-convergence", "--out", str(run), "--quiet",
+                     "--set", "duration_s=0.05"]) == 0
+    capsys.readouterr()
+    rc = cli.main(["replay", str(run), "--record", str(tmp_path / "r.rrd")])
+    err = capsys.readouterr().err
+    assert rc == 2 and "is a convergence run folder" in err
+
+
+def test_replay_without_states_says_so(tmp_path, capsys):
+    run = _run_folder(tmp_path)
+    (run / "states.npz").unlink()
+    # the run wrote one: a folder without it is damaged, named as such
+    assert cli.main(["replay", str(run), "--record", str(tmp_path / "r.rrd")]) == 2
+    err = capsys.readouterr().err
+    assert "damaged run folder: missing states.npz" in err and err.count("\n") == 1
+    # a folder whose record has none (a layout without the archive): a box car, said
+    record_folder(run, "drift")
+    assert cli.main(["replay", str(run), "--record", str(tmp_path / "r.rrd")]) == 0
+    assert "no states.npz: box car" in capsys.readouterr().out

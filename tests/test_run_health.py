@@ -17,7 +17,8 @@ from drift_testbed.plants import registry
 from drift_testbed.plants.single_track import SingleTrackPlant
 from drift_testbed.run_folder import record_folder
 
-SHORT = Path(__file__).parent / "data" / "short-drift.toml"
+DATA = Path(__file__).parent / "data"
+SHORT = DATA / "short-drift.toml"
 
 
 def exit_code(args) -> int:
@@ -133,3 +134,52 @@ def test_phase_plane_from_a_good_folder_writes_where_it_says(tmp_path, capsys):
     assert f"wrote {out / 'phase_plane.png'}" in capsys.readouterr().out
     assert (out / "phase_plane.png").is_file()
     assert np.array([p.name for p in out.iterdir()]).tolist() == ["phase_plane.png"]
+
+
+SPIN_SCENARIO = """\
+name = "full-lock-step"
+kind = "drift"
+duration_s = 3.0
+initial_speed_mps = 20
+[plant]
+type = "single-track"
+[driver]
+steer_time_s = [0.0, 0.5]
+steer_wheel_rad = [0.0, 9.42]
+throttle_time_s = [0.0]
+throttle_pct = [100.0]
+"""
+
+
+def _metrics(folder: Path) -> dict:
+    return json.loads((folder / "metrics.json").read_text())
+
+
+def test_a_spinning_car_is_a_result_not_bad_input(tmp_path, capsys):
+    # the supervisor's references start from the measured beta: past pi/2 there is no
+    # drift equilibrium, which once ended the run as "bad input" with nothing written.
+    # The paper's structure cannot catch a full-lock step (the assisted default does:
+    # measured, it completes): the car spins with the controller active, deterministically
+    path = tmp_path / "spin.toml"
+    path.write_text(SPIN_SCENARIO)
+    rc = cli.main(["run", str(path), "--controller", "paper", "--out",
+                   str(tmp_path / "out"), "--quiet"])
+    err = capsys.readouterr().err
+    assert rc == 0, err
+    assert _metrics(tmp_path / "out")["termination"] == "spun_out"
+    assert (tmp_path / "out" / "timeseries.csv").is_file()
+
+
+def test_sensor_noise_does_not_make_a_straight_car_spin(tmp_path, capsys):
+    # 0.3 rad of sideslip noise on a car driving straight: the measurement crosses the
+    # 1 rad spin limit now and then, the car does not
+    rc = cli.main(["run", str(DATA / "short-drift.toml"), "--plant", "single-track",
+                   "--controller", "driver", "--out", str(tmp_path), "--quiet",
+                   "--set", "duration_s=4", "--set", "plant.noise_sideslip_rad=0.3",
+                   "--set", "driver.steer_time_s=[0.0]", "--set", "driver.steer_wheel_rad=[0.0]"])
+    assert rc == 0, capsys.readouterr().err
+    m = _metrics(tmp_path)
+    assert m["termination"] == "completed" and not m["spun_out"]
+    assert m["max_abs_sideslip_rad"] < 0.05  # the true sideslip of a straight car
+    header = (tmp_path / "timeseries.csv").read_text().splitlines()[0].split(",")
+    assert {"true_speed_mps", "true_sideslip_rad"} <= set(header)

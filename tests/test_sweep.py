@@ -12,7 +12,7 @@ import pytest
 from controller.errors import ConfigError
 from drift_testbed import cli
 from drift_testbed.plants import get_plant_spec, perturbations
-from drift_testbed.sweep.plan import parse_vary, plan_runs
+from drift_testbed.sweep.plan import Vary, parse_vary, plan_runs
 from drift_testbed.sweep.store import METRIC_COLUMNS, results_columns
 
 DATA = Path(__file__).parent / "data"
@@ -229,3 +229,54 @@ def test_run_figures_only_with_plots(tmp_path, capsys):
         cli.main([*base, "--plots", "--no-plots", "--out", str(tmp_path / "x")])
     assert exc.value.code == 2
     capsys.readouterr()
+
+
+def test_sweep_run_ids_depend_on_the_plant():
+    # resuming a sweep with another --plant once reused the other plant's runs
+    from drift_testbed.sweep.plan import plan_runs
+
+    text = (DATA / "short-drift.toml").read_text()
+    ids = {name: [p.run_id for p in plan_runs(text, get_plant_spec(name),
+                                               [Vary("friction", "grid", values=(0.8, 1.0))],
+                                               [], None, None, 0)]
+           for name in ("mujoco", "single-track")}
+    assert not set(ids["mujoco"]) & set(ids["single-track"])
+
+
+def _sleep_forever(_):
+    import time
+
+    time.sleep(600)
+
+
+def test_interrupted_pool_stops_workers_that_missed_the_signal(monkeypatch):
+    # kill -INT / timeout -s INT reach this process only: waiting for the workers hung
+    import concurrent.futures as cf
+    import multiprocessing as mp
+    import time
+
+    import drift_testbed.sweep.execute as execute
+
+    monkeypatch.setattr(execute, "WORKER_STOP_S", 0.5)
+    ex = cf.ProcessPoolExecutor(max_workers=1, mp_context=mp.get_context("spawn"))
+    fut = ex.submit(_sleep_forever, None)
+    while not fut.running():
+        time.sleep(0.05)
+    procs = list(ex._processes.values())
+    t0 = time.monotonic()
+    execute._stop_workers(ex)
+    assert time.monotonic() - t0 < 10 and all(p.exitcode is not None for p in procs)
+
+
+def test_a_matrix_cell_that_errors_fails_the_command(tmp_path, capsys, monkeypatch):
+    import drift_testbed.experiments.matrix as matrix
+
+    def broken(tasks, workers):
+        for t in tasks:
+            yield {"run_id": t["run_id"], "error": "RuntimeError: boom"}
+
+    monkeypatch.setattr(matrix, "local_results", broken)
+    rc = cli.main(["matrix", "--out", str(tmp_path), "--quiet", "--scenarios",
+                   "paper-drift", "--plants", "single-track"])
+    err = capsys.readouterr().err
+    assert rc == 1 and "paper-drift on single-track errored: RuntimeError: boom" in err

@@ -12,12 +12,14 @@ from pathlib import Path
 
 import pytest
 
+from controller.errors import ConfigError
 from drift_testbed import cli
 from drift_testbed.sweep.store import DETERMINISTIC_COLUMNS
 
 distributed = pytest.importorskip("distributed", reason="needs the [cluster] extra")
 
-SHORT = Path(__file__).parent / "data" / "short-drift.toml"
+DATA = Path(__file__).parent / "data"
+SHORT = DATA / "short-drift.toml"
 # Monte-Carlo with measurement noise, so the per-run seeds matter for the comparison.
 SWEEP = ["--set", "duration_s=4.0", "--samples", "2", "--seed", "3",
          "--vary", "friction=0.85..1.0", "--vary", "noise_sideslip_rad=0.002..0.005",
@@ -73,3 +75,35 @@ def test_unreachable_scheduler_is_one_line_exit_2(tmp_path, capsys):
                    "tcp://127.0.0.1:9", "--out", str(tmp_path / "s"), "--quiet"])
     err = capsys.readouterr().err
     assert rc == 2 and "cannot connect" in err and err.count("\n") == 1
+
+
+def test_a_scheduler_without_workers_is_refused_not_waited_on(tmp_path, capsys, monkeypatch):
+    distributed = pytest.importorskip("distributed")
+    import drift_testbed.sweep.execute as execute
+
+    monkeypatch.setattr(execute, "WORKER_WAIT_S", 2.0)
+    with distributed.LocalCluster(host="127.0.0.1", n_workers=0, processes=True,
+                                  dashboard_address=None, scheduler_port=0) as cluster:
+        rc = cli.main(["sweep", str(DATA / "short-drift.toml"), "--vary", "friction=1.0",
+                       "--scheduler", cluster.scheduler_address, "--out", str(tmp_path),
+                       "--quiet"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "no worker joined within 2 s" in err
+
+
+def test_a_scheduler_that_does_not_answer_is_refused_in_bounded_time(monkeypatch):
+    import threading
+
+    import drift_testbed.sweep.execute as execute
+
+    monkeypatch.setattr(execute, "CONNECT_WAIT_S", 0.5)
+    never = threading.Event()
+
+    def hanging_client(address, timeout):
+        never.wait(30)  # a listener that never finishes the handshake
+
+    try:
+        with pytest.raises(ConfigError, match=r"cannot connect \(no answer within 0.5 s\)"):
+            execute._connect(hanging_client, "tcp://127.0.0.1:1")
+    finally:
+        never.set()

@@ -1,7 +1,9 @@
-"""Bad input: every scenario field crossed with the kinds of bad value, generated from the
-schema (the settings dataclasses), plus files that are not scenarios and the
-subcommands' own arguments. Each must be refused in one line that names the file and
-the field (exit 2 on the command line), never a traceback, a hang or a silent default.
+"""Bad scenarios: every scenario field crossed with the kinds of bad value, generated from
+the schema (the settings dataclasses), the limits between fields (a run shorter than a
+sample, a step after the end, a reference without equilibrium) and files that are not
+scenarios. Each must be refused in one line that names the file and the field (exit 2 on
+the command line), never a traceback, a hang or a silent default. The commands' own
+arguments are tests/test_input_commands.py.
 
 A value of a "maybe" kind (negative, zero, empty) is legitimately valid for some fields
 (a CoG shift of 0 m, a negative sideslip gain): then it must be taken as given.
@@ -28,12 +30,14 @@ from controller.nmpc import NmpcSettings
 from controller.supervisor import SupervisorSettings
 from controller.vehicle import MotorParams, VehicleParams
 from drift_testbed import cli
+from drift_testbed.config import build, parse_toml
 from drift_testbed.scenario import (
     ConvergenceSettings,
     DriverTable,
     RunSettings,
     read_scenario_file,
     scenario_from_dict,
+    switch_plant,
 )
 
 DATA = Path(__file__).parent / "data"
@@ -247,69 +251,60 @@ def test_a_folder_or_missing_file_as_scenario(tmp_path):
 
 # --- the commands' own arguments -----------------------------------------------------------
 
-@pytest.mark.parametrize("args, message", [
-    (["equilibrium", "--speed", "nan", "--sideslip", "0"], "--speed"),
-    (["equilibrium", "--speed", "1e300", "--sideslip", "0"], "--speed"),
-    (["equilibrium", "--speed", "20", "--sideslip", "inf"], "--sideslip"),
-    (["equilibrium", "--speed", "20", "--sideslip", "2"], "--sideslip"),
-    (["equilibrium", "--speed", "20", "--sideslip", "0", "--set", "nmpc.x=1"], "vehicle"),
-    (["equilibrium", "--speed", "20", "--sideslip", "0", "--set",
-      "vehicle.mass_kg=1e300"], "vehicle.mass_kg"),
-    (["phase-plane", "--speed", "20", "--steer", "1", "--throttle", "10", "--out", "x.bmpx"],
-     "unsupported file type"),
-    (["phase-plane", "--speed", "inf", "--steer", "1", "--throttle", "10", "--out", "x.png"],
-     "--speed"),
-    (["phase-plane", "--speed", "20", "--steer", "100", "--throttle", "10", "--out", "x.png"],
-     "--steer"),
-    (["phase-plane", "--speed", "20", "--steer", "1", "--throttle", "1e9", "--out", "x.png"],
-     "--throttle"),
-    (["phase-plane", "--speed", "20", "--steer", "1", "--throttle", "1", "--lambda", "nan",
-      "--out", "x.png"], "--lambda"),
-    (["phase-plane", "--speed", "20", "--out", "x.png"], "give --speed, --steer and --throttle"),
-    (["sweep", "paper-drift", "--vary", "friction=nan"], "finite"),
-    (["sweep", "paper-drift", "--vary", "friction=0:1:100000"], "count"),
-    (["sweep", "paper-drift", "--vary", "friction=0.5:1:100", "--vary",
-      "mass=0.9:1.1:101"], "more than 10000"),
-    (["sweep", "paper-drift", "--samples", "1000000", "--vary", "friction"], "--samples"),
-    (["sweep", "paper-drift", "--samples", "-3", "--vary", "friction"], "--samples"),
-    (["sweep", "paper-drift", "--vary", "friction=1", "--workers", "0"], "--workers"),
-    (["sweep", "paper-drift", "--vary", "friction=1", "--seed", "-1"], "--seed"),
-    (["sweep", "paper-drift", "--vary", "friction=5"], "friction_scale"),
-    (["sweep", "paper-drift", "--vary", "nosuch=1"], "unknown perturbation"),
-    (["sweep", "paper-drift"], "at least one --vary"),
-    (["bench", "--set", "vehicle.mass_kg=2"], "only nmpc"),
-    (["run", "paper-drift", "--set", "plant=5"], "plant: expected a table"),
-    (["run", "paper-drift", "--set", "nmpc.horizon_steps.x=1"],
-     "nmpc.horizon_steps: expected an integer"),
-    (["run", "paper-drift", "--set", "name.x=1"], "'name' is not a section"),
-    (["run", "paper-drift", "--set", "=5"], "not a dotted key"),
-    (["run", "paper-drift", "--set", "noequals"], "expected section.key=value"),
-    (["run", "paper-drift", "--plant", "carla"], "unknown plant"),
-    (["run", "paper-drift", "--controller", "pid"], "unknown controller"),
-    (["run", "paper-drift", "--record", "x.txt"], "--record"),
-    (["replay", "/nonexistent/folder"], "no such folder"),
-    (["list", "--plants", "--controllers"], "not allowed"),
-])
-def test_subcommand_arguments(args, message, capsys, tmp_path, monkeypatch):
-    monkeypatch.chdir(tmp_path)
-    assert exit_code(args) == 2
+
+def test_huge_numbers_are_one_line_errors():
+    digits = "9" * 400
+    with pytest.raises(ConfigError, match=r"duration_s: must be finite, got an integer of 400"):
+        scenario_from_dict({**read_scenario_file(DATA / "short-drift.toml"),
+                            "duration_s": int(digits)}, "x.toml")
+    with pytest.raises(ConfigError, match="x.toml: not valid TOML"):
+        parse_toml(f"duration_s = {'9' * 5000}\n", "x.toml")
+
+
+def test_a_run_shorter_than_one_sample_is_refused():
+    data = {**read_scenario_file(DATA / "short-drift.toml"), "duration_s": 0.005}
+    with pytest.raises(ConfigError, match="duration_s: 0.005 s is shorter than one controller "
+                                          "sample"):
+        scenario_from_dict(data, "x.toml")
+
+
+def test_a_plant_section_that_is_not_a_table_stays_an_error_with_plant():
+    with pytest.raises(ConfigError, match="plant: expected a table, got 3"):
+        switch_plant({"plant": 3}, "single-track")
+
+
+def test_build_reports_overflowing_floats_by_field():
+    from controller.vehicle import VehicleParams
+
+    with pytest.raises(ConfigError, match="vehicle.mass_kg: must be finite"):
+        build(VehicleParams, {"mass_kg": 10**400}, "vehicle")
+    assert math.isfinite(build(VehicleParams, {"mass_kg": 1500}, "vehicle").mass_kg)
+
+
+def test_a_folder_is_not_a_scenario_file(tmp_path):
+    from drift_testbed.scenario import resolve
+
+    with pytest.raises(ConfigError, match="is a folder, not a scenario file"):
+        resolve(str(tmp_path))
+
+
+def test_a_friction_step_after_the_end_is_refused():
+    data = read_scenario_file(DATA / "short-drift.toml")
+    data = {**data, "duration_s": 2.0, "plant": {**data["plant"], "friction_step_time_s": 100.0}}
+    with pytest.raises(ConfigError, match="friction_step_time_s: 100 s is not before the end"):
+        scenario_from_dict(data, "x.toml")
+
+
+def test_a_latency_as_long_as_the_run_is_refused():
+    data = read_scenario_file(DATA / "short-drift.toml")
+    data = {**data, "duration_s": 0.5, "plant": {**data["plant"], "latency_s": 1.0}}
+    with pytest.raises(ConfigError, match="plant.latency_s: 1 s is not shorter than the run"):
+        scenario_from_dict(data, "x.toml")
+
+
+def test_a_convergence_reference_without_equilibrium_names_the_fields(tmp_path, capsys):
+    rc = cli.main(["run", "nominal-convergence", "--out", str(tmp_path), "--quiet",
+                   "--set", "convergence.sideslip_ref_rad=1.5"])
     err = capsys.readouterr().err
-    assert message in err, err
-    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
-    assert list(tmp_path.iterdir()) == []  # nothing written
-
-
-def exit_code(args) -> int:
-    """cli.main's exit code, also for argparse errors (which exit through SystemExit)."""
-    try:
-        return cli.main(args)
-    except SystemExit as exc:
-        return exc.code
-
-
-def test_out_that_is_a_file_is_refused(tmp_path):
-    f = tmp_path / "file"
-    f.write_text("x")
-    assert "not a folder" in _clean(_run("run", "paper-drift", "--out", str(f)))
-    assert "not a folder" in _clean(_run("sweep", "paper-drift", "--vary", "friction=1",
-                                         "--out", str(f)))
+    assert rc == 2 and "nominal-convergence.toml: convergence.speed_ref_mps / " \
+                       "sideslip_ref_rad: no equilibrium at V = 20.0 m/s, beta = 1.5 rad" in err
