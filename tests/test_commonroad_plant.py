@@ -18,7 +18,6 @@ from drift_testbed.plants.commonroad import (
     axle_state,
     package_params,
 )
-from drift_testbed.plants.timing import plant_real_time_factor
 
 
 def _hold(plant, v_ref):
@@ -160,38 +159,6 @@ def test_reset_sets_the_planar_state():
         plant.reset(PlanarState(speed_mps=5.0, sideslip_rad=2.0))
 
 
-def _trajectory(seed, **fields):
-    plant = CommonRoadPlant(CommonRoadPlantParams(**fields), seed=seed)
-    plant.reset(PlanarState(speed_mps=15.0))
-    out = []
-    for k in range(100):
-        plant.apply(0.05 * math.sin(0.1 * k), 40.0)
-        plant.step(10)
-        out.append(np.concatenate([plant.state, plant.measure()]))
-    return np.array(out)
-
-
-def test_same_seed_same_trajectory_and_seeded_noise():
-    noise = {"noise_speed_mps": 0.1, "noise_sideslip_rad": 0.01, "noise_yaw_rate_radps": 0.01}
-    a, b, c = _trajectory(1, **noise), _trajectory(1, **noise), _trajectory(2, **noise)
-    np.testing.assert_array_equal(a, b)
-    np.testing.assert_array_equal(a[:, :9], c[:, :9])  # noise does not touch the car
-    assert not np.array_equal(a[:, 9:], c[:, 9:])
-    clean = _trajectory(1)
-    np.testing.assert_array_equal(clean[:, 9:], clean[:, [3, 6, 5]])  # [V, beta, r]
-
-
-def test_latency_delays_the_measurement():
-    plant = CommonRoadPlant(CommonRoadPlantParams(latency_s=0.02))
-    plant.reset(PlanarState(speed_mps=15.0))
-    plant.apply(0.0, 100.0)
-    truth = []
-    for _ in range(50):
-        plant.step(1)
-        truth.append(plant.speed_mps())
-    assert plant.measure()[0] == pytest.approx(truth[-21])
-
-
 def test_friction_scale_lowers_the_steady_lateral_acceleration():
     ay = {}
     for fs in (1.0, 0.8):
@@ -311,10 +278,6 @@ def test_invalid_states_raise():
     spin.reset(PlanarState(speed_mps=15.0, sideslip_rad=1.4, yaw_rate_radps=-2.0))
     with pytest.raises(StateError, match="sideslip"):
         spin.step(2000)
-
-
-def test_real_time_factor_benchmark_runs():
-    assert plant_real_time_factor("commonroad", 0.05) > 0
 
 
 def test_run_paper_drift_on_commonroad(tmp_path):

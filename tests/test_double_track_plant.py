@@ -16,7 +16,6 @@ from drift_testbed.plants import get_plant_spec, make_plant, plant_names
 from drift_testbed.plants.api import PlanarState
 from drift_testbed.plants.double_track import DoubleTrackPlant, DoubleTrackPlantParams, model
 from drift_testbed.plants.double_track import characterise as ch
-from drift_testbed.plants.timing import plant_real_time_factor
 
 TABLE_I = VehicleParams()
 G = TABLE_I.gravity_mps2
@@ -121,29 +120,6 @@ def test_non_finite_state_or_command_raises_state_error(plant):
         plant.reset(PlanarState(speed_mps=120.0))
     plant.reset(PlanarState(speed_mps=10.0))  # usable again after a reset
     plant.step(10)
-
-
-def test_same_seed_same_trajectory_and_noise_is_seeded():
-    # the whole internal state, with latency and delay on (the plant contract sees only
-    # [V, beta, r])
-    def run(seed: int):
-        params = DoubleTrackPlantParams(noise_speed_mps=0.1, noise_yaw_rate_radps=0.01,
-                                        latency_s=0.02, steering_delay_s=0.02)
-        p = DoubleTrackPlant(params, seed=seed)
-        p.reset(PlanarState(speed_mps=15.0))
-        out = []
-        for k in range(200):
-            p.apply(0.05 * math.sin(0.1 * k), 40.0)
-            p.step(10)
-            out.append(p.measure())
-        return np.array(out), p.state_vector()
-
-    a, xa = run(1)
-    b, xb = run(1)
-    c, xc = run(2)
-    assert np.array_equal(a, b) and np.array_equal(xa, xb)
-    assert np.array_equal(xa, xc)  # noise only touches the measurement
-    assert not np.array_equal(a, c)
 
 
 def test_steering_delay_rate_limit_and_bandwidth():
@@ -307,12 +283,6 @@ def test_perturbations_reach_the_car():
         p.step(500)
         loads.append(p.wheel_data().normal_load_n[2:].sum())
     assert loads[1] > loads[0] > TABLE_I.static_rear_axle_load_n
-
-
-def test_real_time_factor_benchmark_runs():
-    # speed is reported by benchmarks/characterise_double_track.py, not asserted here
-    rtf = plant_real_time_factor("double-track", duration_s=0.5)
-    assert math.isfinite(rtf) and rtf > 0
 
 
 # --- closed loop ----------------------------------------------------------------------------

@@ -16,7 +16,6 @@ from drift_testbed.plants.mujoco import characterise as ch
 from drift_testbed.plants.mujoco.params import MujocoPlantParams
 from drift_testbed.plants.mujoco.plant import MujocoPlant
 from drift_testbed.plants.mujoco.variants import available_models, build_model, mass_properties
-from drift_testbed.plants.timing import plant_real_time_factor
 
 TABLE_I = VehicleParams()
 G = TABLE_I.gravity_mps2
@@ -183,27 +182,6 @@ def test_steering_is_rate_limited_and_filtered():
     assert p.road_wheel_angle_rad() == pytest.approx(0.2, abs=2e-3)
 
 
-def test_same_seed_same_trajectory_and_noise_is_seeded():
-    # the whole qpos, with latency on (the plant contract sees only [V, beta, r])
-    def run(seed: int):
-        params = MujocoPlantParams(noise_speed_mps=0.1, noise_yaw_rate_radps=0.01, latency_s=0.02)
-        p = MujocoPlant(params, seed=seed)
-        p.reset(PlanarState(speed_mps=15.0))
-        out = []
-        for k in range(200):
-            p.apply(0.05 * math.sin(0.1 * k), 40.0)
-            p.step(10)
-            out.append(p.measure())
-        return np.array(out), np.array(p.data.qpos)
-
-    a, qa = run(1)
-    b, qb = run(1)
-    c, qc = run(2)
-    assert np.array_equal(a, b) and np.array_equal(qa, qb)
-    assert np.array_equal(qa, qc)  # noise only touches the measurement
-    assert not np.array_equal(a, c)
-
-
 def test_non_finite_state_or_command_raises_state_error(plant, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)  # MuJoCo appends its warnings to ./MUJOCO_LOG.TXT
     plant.reset(PlanarState(speed_mps=10.0))
@@ -244,8 +222,3 @@ def test_power_oversteer_spins_and_the_same_turn_without_throttle_does_not(plant
     assert not calm.spun
 
 
-def test_real_time_factor_benchmark_runs():
-    # Speed itself is measured by `drift-testbed bench` / benchmarks/bench_plant.py, not
-    # asserted here (shared machines are noisy): this only checks the benchmark works.
-    rtf = plant_real_time_factor("mujoco", duration_s=0.5)
-    assert math.isfinite(rtf) and rtf > 0

@@ -6,10 +6,11 @@ The checks can fail: the example plant, broken on purpose, fails each of them.""
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 import pytest
-from plant_scope import example_plant_spec, plant_specs_under_test
+from plant_scope import example_plant_spec, plant_specs_under_test, registered_plant_names
 
 from controller.vehicle import VehicleParams
 from drift_testbed.plants import (
@@ -18,8 +19,10 @@ from drift_testbed.plants import (
     PlanarState,
     contract,
     get_plant_spec,
+    make_plant,
 )
 from drift_testbed.plants.contract import CHECKS, applies, check_plant
+from drift_testbed.plants.timing import plant_real_time_factor
 
 CASES = [(spec, check) for spec in plant_specs_under_test() for check in CHECKS
          if applies(check, spec)]
@@ -192,3 +195,41 @@ def test_check_plant_runs_what_applies_and_lists_every_failure():
 
 # the pytest helper a plug-in author uses, on the example
 test_the_pytest_helper_runs_the_contract = contract.contract_tests(example_plant_spec())
+
+
+# --- what the contract cannot see: each built-in plant's whole internal state -------------
+# (the contract's checks see [V, beta, r]; each plant's own full state is its own API)
+FULL_STATE = {
+    "mujoco": lambda plant: np.array(plant.data.qpos),
+    "double-track": lambda plant: plant.state_vector(),
+    "commonroad": lambda plant: np.array(plant.state),
+}
+
+
+@pytest.mark.parametrize("name", sorted(FULL_STATE))
+def test_same_seed_same_internal_state_and_noise_only_in_the_measurement(name):
+    spec = get_plant_spec(name)
+    params = spec.params_class(noise_speed_mps=0.1, noise_yaw_rate_radps=0.01, latency_s=0.02,
+                               steering_delay_s=0.02)
+
+    def run(seed: int):
+        plant = make_plant(name, params, seed=seed)
+        plant.reset(PlanarState(speed_mps=15.0))
+        measured = []
+        for k in range(100):
+            plant.apply(0.05 * math.sin(0.1 * k), 40.0)
+            plant.step(10)
+            measured.append(plant.measure())
+        return np.array(measured), FULL_STATE[name](plant)
+
+    (a, xa), (b, xb), (c, xc) = run(1), run(1), run(2)
+    assert np.array_equal(a, b) and np.array_equal(xa, xb)
+    assert np.array_equal(xa, xc)  # the noise seed touches the measurement only
+    assert not np.array_equal(a, c)
+
+
+@pytest.mark.parametrize("name", registered_plant_names())
+def test_the_real_time_factor_benchmark_runs(name):
+    # speed is measured by `drift-testbed bench` and the benchmarks, never asserted here
+    # (the machine is shared): this checks that the one benchmark works on every plant
+    assert 0 < plant_real_time_factor(name, duration_s=0.5) < math.inf
