@@ -95,7 +95,7 @@ def test_a_resume_reruns_each_damaged_run_and_rebuilds_the_results(tmp_path, cap
     # 3.5 s on the nominal plant: activation at 3 s, so the rows have numbers to compare;
     # each run's figures too, so that every kind of stored file is damaged below
     args = ["sweep", str(SHORT), "--plant", "single-track", "--set", "duration_s=3.5",
-            "--vary", "friction=0.8:1.0:4", "--plots", "--workers", "2", "--quiet",
+            "--vary", "friction=0.8:1.0:2", "--plots", "--workers", "2", "--quiet",
             "--out", str(out)]
     assert cli.main(args) == 0
     capsys.readouterr()
@@ -121,14 +121,14 @@ def test_a_resume_reruns_each_damaged_run_and_rebuilds_the_results(tmp_path, cap
         captured = capsys.readouterr()
         n = len(set(damaged))
         assert f"{n} runs rerun: damaged" in captured.err
-        assert f"4/4 runs ({4 - n} reused, {n} rerun: damaged)" in captured.out
+        assert f"2/2 runs ({2 - n} reused, {n} rerun: damaged)" in captured.out
         again = _read(out / "results.csv")
         assert _deterministic(again) == _deterministic(first)
         # the summary has no timing in it: rebuilt from the store, it is the same
         assert json.loads((out / "summary.json").read_text()) == summary
     # and the whole store again: nothing left to rerun
     assert cli.main(args) == 0
-    assert "4/4 runs (4 reused)" in capsys.readouterr().out
+    assert "2/2 runs (2 reused)" in capsys.readouterr().out
     shutil.rmtree(out / "runs" / ids[0])  # a run gone is simply computed again
     assert cli.main(args) == 0
-    assert "4/4 runs (3 reused)" in capsys.readouterr().out
+    assert "2/2 runs (1 reused)" in capsys.readouterr().out

@@ -97,21 +97,19 @@ def test_the_list_of_positive_only_fields_is_not_empty():
     assert "nmpc.weight_speed" in _positive_only_fields()
 
 
-@pytest.mark.slow
+# one case per field: the workers share them (about 2 s each)
+@pytest.mark.parametrize("key", _positive_only_fields())
 def test_every_positive_only_field_takes_the_smallest_float_without_an_internal_error(
-        tmp_path):
-    bad = []
-    for key in _positive_only_fields():
-        err = io.StringIO()
-        # the estimator on, so its settings are used; the NMPC interpreted (no C build)
-        args = ["run", str(SHORT), "--plant", "single-track", "--quiet", "--out",
-                str(tmp_path / key), "--set", f"{key}=5e-324", "--set", "duration_s=0.03",
-                "--set", "nmpc.jit=false", "--set", "estimator.friction_adaptation=true"]
-        with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
-            code = cli.main(args)
-        if code not in (0, 3, 4) or "internal error" in err.getvalue():
-            bad.append(f"{key}: exit {code}: {err.getvalue().strip()[-200:]}")
-    assert bad == []
+        tmp_path, key):
+    err = io.StringIO()
+    # the estimator on, so its settings are used; the NMPC interpreted (no C build)
+    args = ["run", str(SHORT), "--plant", "single-track", "--quiet", "--out",
+            str(tmp_path / key), "--set", f"{key}=5e-324", "--set", "duration_s=0.03",
+            "--set", "nmpc.jit=false", "--set", "estimator.friction_adaptation=true"]
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+        code = cli.main(args)
+    assert code in (0, 3, 4) and "internal error" not in err.getvalue(), (
+        f"{key}: exit {code}: {err.getvalue().strip()[-200:]}")
 
 
 def test_every_built_in_plant_refuses_a_tiny_friction_scale():
