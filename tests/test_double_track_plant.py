@@ -290,9 +290,10 @@ def test_perturbations_reach_the_car():
 def test_paper_drift_runs_on_the_double_track_plant(tmp_path):
     out = tmp_path / "pd"
     code = cli.main(["run", "paper-drift", "--plant", "double-track", "--set", "duration_s=8",
-                     "--out", str(out)])
-    assert code in (0, 3, 4)  # a spin or an abort is the controller's business here
+                     "--out", str(out), "--quiet"])
+    assert code == 0
     metrics = json.loads((out / "metrics.json").read_text())
-    assert metrics["termination"] in ("completed", "spun_out", "controller_aborted")
+    # measured: the controller takes the drift at the full-throttle step and the run ends
+    assert metrics["termination"] == "completed" and metrics["activated_at_s"] is not None
     assert (out / "timeseries.csv").stat().st_size > 0
     assert (out / "states.npz").stat().st_size > 0

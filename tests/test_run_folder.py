@@ -289,21 +289,16 @@ def test_the_lock_is_the_folders_not_the_processes(tmp_path):
         pass
 
 
-def test_replay_refuses_a_malformed_plant_record(tmp_path, capsys):
-    run = tmp_path / "run"
-    assert cli.main(["run", "no-assist", "--plant", "single-track", "--out", str(run),
-                     "--quiet", "--set", "duration_s=0.3"]) == 0
+# a short finished drift run, shared (tests/conftest.py cached_run); each test damages a copy
+NO_ASSIST = ("no-assist", "--plant", "single-track", "--set", "duration_s=0.3")
+
+
+def test_replay_refuses_a_malformed_plant_record(copied_run, tmp_path, capsys):
+    run = copied_run(*NO_ASSIST)
     (run / "plant.json").write_text("{bad")
     rc = cli.main(["replay", str(run), "--record", str(tmp_path / "r.rrd")])
     err = capsys.readouterr().err
     assert rc == 2 and "plant.json: not valid JSON" in err and err.count("\n") == 1
-
-
-def _run_folder(tmp_path: Path) -> Path:
-    run = tmp_path / "run"
-    assert cli.main(["run", "no-assist", "--plant", "single-track", "--out", str(run),
-                     "--quiet", "--set", "duration_s=0.3"]) == 0
-    return run
 
 
 def _rewrite_column(run: Path, column: str, value: str) -> None:
@@ -319,8 +314,9 @@ def _rewrite_column(run: Path, column: str, value: str) -> None:
 
 @pytest.mark.parametrize("column, value", [("speed_mps", "nan"), ("x_m", "1e308"),
                                            ("heading_rad", "")])
-def test_replay_refuses_a_pose_that_no_run_writes(tmp_path, capsys, column, value):
-    run = _run_folder(tmp_path)
+def test_replay_refuses_a_pose_that_no_run_writes(copied_run, tmp_path, capsys, column,
+                                                  value):
+    run = copied_run(*NO_ASSIST)
     _rewrite_column(run, column, value)
     rc = cli.main(["replay", str(run), "--record", str(tmp_path / "r.rrd")])
     err = capsys.readouterr().err
@@ -338,8 +334,8 @@ def test_replay_of_a_convergence_folder_says_what_it_is(tmp_path, capsys):
     assert rc == 2 and "is a convergence run folder" in err
 
 
-def test_replay_without_states_says_so(tmp_path, capsys):
-    run = _run_folder(tmp_path)
+def test_replay_without_states_says_so(copied_run, tmp_path, capsys):
+    run = copied_run(*NO_ASSIST)
     (run / "states.npz").unlink()
     # the run wrote one: a folder without it is damaged, named as such
     assert cli.main(["replay", str(run), "--record", str(tmp_path / "r.rrd")]) == 2
