@@ -204,10 +204,11 @@ def test_paper_drift_runs_to_its_end_with_the_outside_controller(plugin_env, tmp
 def test_the_outside_controller_is_scored_like_any_other(plugin_env, tmp_path):
     """`score --quick` on the outside controller and the outside plant: every study runs
     and is counted by the one verdict (the toy-lqr's numbers are its own). The runs are
-    cut to 16 s (the first held request, 5-15 s): what is tested is the counting."""
+    cut to 20 s (the first held request and the friction drop at 18 s): what is tested is
+    the counting."""
     out = cli(plugin_env, "score", "--controller", "toy-lqr", "--quick", "--plants",
               "toy-bicycle", "--samples", "1", "--drivers", "1", "--workers", "2",
-              "--set", "duration_s=16", "--out", str(tmp_path), "--quiet", timeout=1800)
+              "--set", "duration_s=20", "--out", str(tmp_path), "--quiet", timeout=1800)
     assert out.returncode == 0, out.stderr
     card = json.loads((tmp_path / "scorecard.json").read_text())
     assert card["controller"] == "toy-lqr" and card["plants"] == ["toy-bicycle"]
