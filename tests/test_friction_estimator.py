@@ -20,7 +20,7 @@ from controller.friction import (
 from controller.model import NU
 from controller.ocp import interval_step_function
 from controller.vehicle import VehicleParams
-from drift_testbed.experiments.drift import run_drift
+from drift_testbed.runs.drift import run_drift
 from drift_testbed.scenario import load
 
 VP = VehicleParams()
