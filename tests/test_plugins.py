@@ -203,10 +203,12 @@ def test_paper_drift_runs_to_its_end_with_the_outside_controller(plugin_env, tmp
 @pytest.mark.slow
 def test_the_outside_controller_is_scored_like_any_other(plugin_env, tmp_path):
     """`score --quick` on the outside controller and the outside plant: every study runs
-    and is counted by the one verdict (the toy-lqr's numbers are its own)."""
+    and is counted by the one verdict (the toy-lqr's numbers are its own). The runs are
+    cut to 20 s (the first held request and the friction drop at 18 s): what is tested is
+    the counting."""
     out = cli(plugin_env, "score", "--controller", "toy-lqr", "--quick", "--plants",
               "toy-bicycle", "--samples", "1", "--drivers", "1", "--workers", "2",
-              "--out", str(tmp_path), "--quiet", timeout=1800)
+              "--set", "duration_s=20", "--out", str(tmp_path), "--quiet", timeout=1800)
     assert out.returncode == 0, out.stderr
     card = json.loads((tmp_path / "scorecard.json").read_text())
     assert card["controller"] == "toy-lqr" and card["plants"] == ["toy-bicycle"]
@@ -268,12 +270,13 @@ def test_selecting_a_broken_plug_in_is_one_line_and_exit_2(broken_env, tmp_path,
 
 # the modules whose cases loop over plants
 PLANT_LOOPING_TESTS = ["tests/test_plant_contract.py", "tests/test_robustness.py",
-                       "tests/test_bad_input.py", "tests/test_registry.py",
+                       "tests/test_input_scenarios.py", "tests/test_registry.py",
                        "tests/test_friction_step.py"]
 
 
 def _collected(env) -> list[str]:
-    out = subprocess.run([sys.executable, "-m", "pytest", "--collect-only", "-q",
+    # -n 0: collected in this process (the suite's addopts would start workers)
+    out = subprocess.run([sys.executable, "-m", "pytest", "--collect-only", "-q", "-n", "0",
                           "-p", "no:cacheprovider", *PLANT_LOOPING_TESTS], env=env, cwd=ROOT,
                          capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stdout[-2000:] + out.stderr[-2000:]
@@ -289,4 +292,4 @@ def test_the_suite_collects_the_same_cases_with_an_outside_plant_installed(plugi
     assert not any("toy-bicycle" in x for x in _collected(without)
                    if "test_robustness" in x)
     assert any("toy-bicycle" in x for x in opted_in if "test_robustness" in x)
-    assert any("plant[toy-bicycle]" in x for x in opted_in if "test_bad_input" in x)
+    assert any("plant[toy-bicycle]" in x for x in opted_in if "test_input_scenarios" in x)

@@ -22,6 +22,8 @@ import threading
 import numpy as np
 
 from controller.errors import ConfigError
+from drift_testbed.plants.mujoco.plant import yaw_quaternion
+from drift_testbed.plants.mujoco.variants import build_model
 from drift_testbed.sim.observer import RunObserver
 
 CHASE_DISTANCE_M = 11.0
@@ -67,10 +69,6 @@ def check_display() -> None:
                           "script:FILE or gamepad), or run under xvfb-run")
 
 
-def _quat_yaw(yaw: float) -> np.ndarray:
-    return np.array([math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)])
-
-
 class ViewerObserver(RunObserver):
     """Shows a run in mujoco.viewer.launch_passive (see the module docstring).
 
@@ -102,6 +100,8 @@ class ViewerObserver(RunObserver):
 
     # --- hooks (the loop's thread) -----------------------------------------------------
     def on_start(self, info, plant) -> None:
+        # imported here: mujoco.viewer loads GLFW, which needs a display (a headless
+        # drive never opens it)
         import mujoco
         import mujoco.viewer
 
@@ -110,8 +110,6 @@ class ViewerObserver(RunObserver):
             # a copy: the viewer's panels write option changes back into the model it got
             self.model = copy.copy(plant.mj_model)
         else:
-            from drift_testbed.plants.mujoco.variants import build_model
-
             self.model = build_model(PROXY_MODEL)
             self._proxy = True
         self.data = mujoco.MjData(self.model)
@@ -228,7 +226,7 @@ class ViewerObserver(RunObserver):
         if self._proxy:
             x, y, heading, wheel = pose
             d.qpos[0:2] = (x, y)
-            d.qpos[3:7] = _quat_yaw(heading)
+            d.qpos[3:7] = yaw_quaternion(heading)
             for adr in self._steer_qpos:
                 d.qpos[adr] = wheel
         else:

@@ -1,2 +1,3 @@
-"""Experiments built on the closed loop: drift runs (drift.py, Sec. IV-B), convergence
-runs (convergence.py, Sec. IV-A), and the metrics of a drift run (metrics.py)."""
+"""Studies of many runs on the sweep engine (drift_testbed.sweep): the cross-plant
+matrix (matrix.py), the population of simulated drivers (population.py) and the
+scorecard (scorecard.py). One run is drift_testbed.runs."""

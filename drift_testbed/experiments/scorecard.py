@@ -27,23 +27,24 @@ import numpy as np
 from controller.errors import ConfigError
 from drift_testbed.controllers.registry import get_controller_spec
 from drift_testbed.drivers.population import DriverModel
-from drift_testbed.drivers.population_study import (
+from drift_testbed.experiments.matrix import DEFAULT_SCENARIOS, ROAD_SCENARIOS, cell_of
+from drift_testbed.experiments.population import (
     collect_driver_rows,
     plan_population,
     summarise_population,
 )
-from drift_testbed.experiments.matrix import DEFAULT_SCENARIOS, ROAD_SCENARIOS, cell_of
 from drift_testbed.folder_lock import lock_output_folder
 from drift_testbed.outputs import write_json, write_text
 from drift_testbed.plants.registry import get_plant_spec
 from drift_testbed.scenario import resolve
 from drift_testbed.stats import wilson_interval
 from drift_testbed.sweep import oracle as oracle_mod
-from drift_testbed.sweep.execute import build_scenario
+from drift_testbed.sweep.execute import build_scenario, plan_scenario, run_task
 from drift_testbed.sweep.plan import RunPlan, Vary, plan_runs, run_id_of
 from drift_testbed.sweep.run import execute_tasks
 from drift_testbed.sweep.store import collect_rows, read_stored_run, scan_store
 from drift_testbed.tasks.api import verdict_of
+from drift_testbed.viz import pyplot
 
 BASE_SCENARIO = "paper-drift"
 POPULATION_PLANT = "mujoco"  # the population drives the car drivers are modelled on
@@ -153,9 +154,7 @@ def plan_score(controller: str, plants: list[str], suite: Suite,
 
 
 def _tasks(study: Study, done) -> list[dict]:
-    return [{"run_id": p.run_id, "scenario_text": study.text, "scenario_source": study.source,
-             "overrides": list(p.overrides), "plant": study.plant, "plots": False,
-             "record": False, "keep": ["metrics.json"]}
+    return [run_task(p, study.text, study.source, study.plant, keep=["metrics.json"])
             for p in study.plans if not done(p.run_id)]
 
 
@@ -168,7 +167,7 @@ def run_score(controller: str, plants: list[str], out: Path, *, suite: Suite = F
     studies = plan_score(controller, plants, suite, base)
     for st in studies:  # every run's scenario checked before any work (one line, exit 2)
         for p in st.plans:
-            build_scenario(st.text, st.source, list(p.overrides), st.plant)
+            plan_scenario(p, st.text, st.source, st.plant)
     with lock_output_folder(out, "score"):  # one writer per folder, to the end
         return _run_score(controller, plants, out, studies, suite=suite, base=base,
                           oracle=oracle, workers=workers, scheduler=scheduler,
@@ -380,10 +379,7 @@ def markdown(card: dict) -> str:
 
 def figure(card: dict, path: Path) -> None:
     """scorecard.png: the share of runs passing, per study (rows) and plant (columns)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     plants = card["plants"]
     names = list(card["studies"])

@@ -8,7 +8,9 @@ controllers through the entry-point registries of their own environment.
 
 from __future__ import annotations
 
+import concurrent.futures as cf
 import contextlib
+import multiprocessing as mp
 import os
 import signal
 import sys
@@ -18,7 +20,13 @@ import time
 from pathlib import Path
 
 from controller.errors import ConfigError
+from drift_testbed.config import apply_overrides, apply_patch, parse_toml
+from drift_testbed.run_folder import MARKER
+from drift_testbed.runs.drift import run_drift, write_drift_outputs
+from drift_testbed.scenario import scenario_from_dict, switch_plant
 from drift_testbed.tasks.api import verdict_of
+from drift_testbed.viz.rerun import rerun_available
+from drift_testbed.viz.rerun.observer import make_observer
 
 
 def execute_run(task: dict) -> dict:
@@ -29,15 +37,14 @@ def execute_run(task: dict) -> dict:
     scenario task's verdict (metrics.json "verdict"). Top-level so pools and Dask pickle
     it by reference.
     """
-    from drift_testbed.experiments.drift import run_drift
-
     out: dict = {"run_id": task["run_id"], "files": {}, "metrics": None, "error": ""}
     with tempfile.TemporaryDirectory(prefix="drift-sweep-") as tmp:
         tmp = Path(tmp)
         rrd = tmp / "failure.rrd"
         try:
             sc = build_scenario(task["scenario_text"], task["scenario_source"],
-                                list(task["overrides"]), task.get("plant"))
+                                list(task["overrides"]), task.get("plant"),
+                                task.get("scenario_patch"))
             if sc.kind != "drift":
                 raise ConfigError(f"{sc.source}: sweeps need kind = 'drift', got {sc.kind!r}")
             observer = _recording_observer(rrd) if task["record"] else None
@@ -46,7 +53,7 @@ def execute_run(task: dict) -> dict:
                 # Ctrl-C reached the worker: this run is unfinished and must not be kept.
                 out["interrupted"] = True
                 return out
-            write_run_outputs(tmp / "out", sc, result, plots=task["plots"])
+            write_drift_outputs(tmp / "out", sc, result, plots=task["plots"])
             metrics = result.metrics
         except Exception as exc:  # noqa: BLE001 - a failing run is a result, not a crash
             out["error"] = f"{type(exc).__name__}: {exc}".splitlines()[0][:300]
@@ -57,29 +64,46 @@ def execute_run(task: dict) -> dict:
         out["success"], out["failure_reason"] = bool(verdict["passed"]), verdict["reason"]
         keep = task.get("keep")
         for f in sorted((tmp / "out").iterdir()):
-            if keep is None or f.name in keep:
+            # the worker's own complete.json stays behind: whoever stores the files writes
+            # the folder's (write_run_folder refuses a MARKER among them)
+            if f.name != MARKER and (keep is None or f.name in keep):
                 out["files"][f.name] = f.read_bytes()
         if task["record"] and not out["success"] and rrd.exists():
             out["files"]["failure.rrd"] = rrd.read_bytes()
     return out
 
 
-def build_scenario(text: str, source: str, overrides: list[str], plant: str | None = None):
-    """A sweep run's scenario from the scenario text, its overrides and an optional plant
-    switch (the same in the parent, which checks every run up front, and in workers)."""
-    from drift_testbed.config import apply_overrides
-    from drift_testbed.scenario import parse_scenario_text, scenario_from_dict, switch_plant
+def run_task(plan, text: str, source: str, plant: str | None, *, plots: bool = False,
+             record: bool = False, keep: list[str] | None = None) -> dict:
+    """execute_run's task for a RunPlan (sweep.plan) of the scenario text from `source`."""
+    task = {"run_id": plan.run_id, "scenario_text": text, "scenario_source": source,
+            "overrides": list(plan.overrides), "scenario_patch": plan.scenario_patch,
+            "plant": plant, "plots": plots, "record": record}
+    if keep is not None:
+        task["keep"] = keep
+    return task
 
-    data = parse_scenario_text(text, source)
+
+def plan_scenario(plan, text: str, source: str, plant: str | None = None):
+    """The scenario of a RunPlan, as its worker builds it (checked up front by callers)."""
+    return build_scenario(text, source, list(plan.overrides), plant, plan.scenario_patch)
+
+
+def build_scenario(text: str, source: str, overrides: list[str], plant: str | None = None,
+                   patch: dict | None = None):
+    """A sweep run's scenario from the scenario text, its overrides, an optional plant
+    switch and fields given as data (`patch`, set last), the same in the parent, which
+    checks every run up front, and in workers."""
+    data = parse_toml(text, source)
     if plant is not None:
         data, _ = switch_plant(data, plant)
-    return scenario_from_dict(apply_overrides(data, overrides), source)
+    data = apply_overrides(data, overrides)
+    if patch:
+        data = apply_patch(data, patch)
+    return scenario_from_dict(data, source)
 
 
 def _recording_observer(path: Path):
-    from drift_testbed.viz.rerun import rerun_available
-    from drift_testbed.viz.rerun.observer import make_observer
-
     if not rerun_available():
         return None
     try:
@@ -89,24 +113,13 @@ def _recording_observer(path: Path):
         return None
 
 
-def write_run_outputs(out: Path, scenario, result, plots: bool) -> None:
-    """write_drift_outputs, figures optional (they cost ~1 s a run)."""
-    from drift_testbed.experiments.drift import write_drift_outputs
-
-    write_drift_outputs(out, scenario, result, plots=plots)
-
 def recording_available() -> bool:
     # drift_testbed.viz.rerun imports without rerun-sdk (it loads rerun lazily): ask it
-    from drift_testbed.viz.rerun import rerun_available
-
     return rerun_available()
 
 
 def local_results(tasks: list[dict], workers: int):
     """Yield execute_run results as they finish, from a pool of `workers` processes."""
-    import concurrent.futures as cf
-    import multiprocessing as mp
-
     # spawn: workers start clean (no inherited MuJoCo/CasADi state or threads), the
     # same situation as on Dask workers. Each worker ends itself when this process is
     # gone (exit_with_parent): a killed sweep leaves no orphans computing.

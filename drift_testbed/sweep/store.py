@@ -1,7 +1,7 @@
 """A sweep's store: DIR/runs/<id>/, each a complete run folder or absent; results.csv.
 
 Crash safety: each run's folder is written and flushed (fsync) in a hidden sibling and
-renamed into place (experiments.run_folder.write_run_folder), with complete.json
+renamed into place (drift_testbed.run_folder.write_run_folder), with complete.json
 listing every file's size and SHA-256 and run.json the sweep's record of the run. A
 resume (scan_store) reuses a stored run only if every file is whole and parses; a run
 that is not (a power loss, a disk that filled up, a file someone emptied) is rerun and
@@ -11,21 +11,20 @@ the store each time. Sweeps and populations share it.
 
 from __future__ import annotations
 
-import csv
 import dataclasses
 import os
 import shutil
 from pathlib import Path
 
 from controller.errors import ConfigError
-from drift_testbed.experiments.run_folder import (
+from drift_testbed.outputs import json_text, write_csv_rows
+from drift_testbed.run_folder import (
     MARKER,
     open_run_folder,
     read_json_object,
     read_metrics,
     write_run_folder,
 )
-from drift_testbed.outputs import json_text, write_csv_rows
 from drift_testbed.tasks.api import verdict_of
 from drift_testbed.tasks.drift import ROW_FIELDS, metrics_row
 
@@ -48,7 +47,9 @@ def store_run(runs_dir: Path, plan, res: dict) -> None:
               "task": verdict.get("task"), "failed_criteria": verdict.get("failed", ["error"]),
               "criteria": {c["name"]: c["passed"] for c in verdict.get("criteria", [])},
               "error": res["error"], "metrics": metrics_row(m)}
-    files = {name: blob for name, blob in res["files"].items() if name != MARKER}
+    if plan.scenario_patch is not None:
+        record["scenario_patch"] = plan.scenario_patch
+    files = dict(res["files"])
     files[RUN_RECORD] = json_text(record).encode()
     write_run_folder(runs_dir / plan.run_id, files, kind="drift",
                      termination=m.get("termination"))
@@ -153,8 +154,3 @@ def write_csv(path: Path, rows: list[dict], cols: list[str]) -> None:
     """rows as CSV with columns cols (None as an empty cell), replacing path atomically
     so that an interrupted write never leaves half a table."""
     write_csv_rows(path, rows, cols)
-
-
-def read_results_csv(path: Path) -> list[dict]:
-    with open(path, newline="") as fh:
-        return list(csv.DictReader(fh))

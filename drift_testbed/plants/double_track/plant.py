@@ -26,7 +26,6 @@ from drift_testbed.plants.double_track import model, stepping
 from drift_testbed.plants.double_track.params import DoubleTrackPlantParams
 from drift_testbed.plants.double_track.stepping import CHUNK
 from drift_testbed.plants.sensors import DelayedNoisySensor
-from drift_testbed.plants.timing import scripted_real_time_factor
 
 # Beyond these the model is outside what it describes (the motor stops producing torque
 # at 61 m/s; 100 m/s is the scenario schema's speed bound).
@@ -275,10 +274,3 @@ class DoubleTrackPlant(Plant):
                              f"{MAX_WHEEL_SURFACE_SPEED_MPS:g} m/s at t = {t:.3f} s")
         raise StateError(f"double-track plant: a wheel load left the load-sensitivity "
                          f"model's range (mu_i = {mu_share:.2f} x mu) at t = {t:.3f} s")
-
-
-def plant_real_time_factor(duration_s: float = 10.0,
-                           params: DoubleTrackPlantParams | None = None) -> float:
-    """Simulated / wall time of this plant alone at 1 kHz with the scripted input of
-    drift_testbed.plants.timing (the same for every plant)."""
-    return scripted_real_time_factor(DoubleTrackPlant(params), duration_s)

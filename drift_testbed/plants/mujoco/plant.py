@@ -36,7 +36,6 @@ from drift_testbed.plants.mujoco.params import MujocoPlantParams
 from drift_testbed.plants.mujoco.tyre import ContactCounter, TyreSchedule
 from drift_testbed.plants.mujoco.variants import CHASSIS, CORNERS, FRONT, REAR, build_model
 from drift_testbed.plants.sensors import DelayedNoisySensor
-from drift_testbed.plants.timing import scripted_real_time_factor
 
 SETTLE_S = 1.0
 # plant steps per compiled call when the delayed sensor needs every step's state
@@ -48,7 +47,8 @@ _WARNING_NAMES = {
 }
 
 
-def _quat_yaw(yaw: float) -> np.ndarray:
+def yaw_quaternion(yaw: float) -> np.ndarray:
+    """MuJoCo's (w, x, y, z) quaternion of a rotation by `yaw` about the vertical."""
     return np.array([math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)])
 
 
@@ -218,7 +218,7 @@ class MujocoPlant(Plant):
         self._friction_step.reset()
         m.pair_friction[self._tyre_pairs] = self._pair_friction
         yaw = state.heading_rad
-        quat = _quat_mul(_quat_yaw(yaw), self._settled_tilt)
+        quat = _quat_mul(yaw_quaternion(yaw), self._settled_tilt)
         rot = _quat_mat(quat)
         cog_offset = rot @ self._cog_local
         d.qpos[0:3] = [state.x_m - cog_offset[0], state.y_m - cog_offset[1], self._settled_z]
@@ -579,10 +579,3 @@ class MujocoPlant(Plant):
         for name in ("qpos", "qvel", "act"):
             if not np.isfinite(getattr(d, name)).all():
                 raise StateError(f"non-finite MuJoCo {name} during {where} at t={d.time:.3f} s")
-
-
-def plant_real_time_factor(duration_s: float = 10.0,
-                           params: MujocoPlantParams | None = None) -> float:
-    """Simulated / wall time of this plant alone at 1 kHz with the scripted input of
-    drift_testbed.plants.timing (the same for every plant)."""
-    return scripted_real_time_factor(MujocoPlant(params), duration_s)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Callable, Iterable
+from collections.abc import Callable
 
 import numpy as np
 
@@ -13,8 +13,6 @@ from controller.errors import ConfigError
 APP_ID = "drift-testbed"
 TIMELINE = "sim_time"
 CORNERS = ("fl", "fr", "rl", "rr")
-# codes of the csv "mode" column (controllers.assisted.MODE_CODE); live runs pass the name itself
-MODE_NAMES = {0: "driver", 1: "active", 2: "handover"}
 # trail colours by mode: on the dark ground of the 3D views, and on the white phase plane
 MODE_COLORS_3D = {"driver": (225, 225, 225), "active": (255, 125, 40),
                   "handover": (250, 215, 50)}
@@ -120,6 +118,8 @@ SLIP_SERIES = [
 
 
 def import_rerun():
+    # imported here, not at the top: rerun costs 1-3 s to import on the shared 2-core
+    # machine (measured for issue 25), which a run that records nothing never pays
     try:
         import rerun
     except ImportError as exc:
@@ -151,9 +151,3 @@ def to_float(value) -> float:
         return float(value)
     except (TypeError, ValueError):
         return math.nan
-
-
-def series_paths() -> Iterable[str]:
-    """Entity paths of the per-sample time series (one row per controller sample)."""
-    return [s.path for s in SERIES]
-

@@ -17,7 +17,7 @@ from pathlib import Path
 
 from controller.errors import ConfigError
 from drift_testbed import scenario as scenario_mod
-from drift_testbed.config import apply_overrides
+from drift_testbed.config import apply_overrides, parse_toml
 from drift_testbed.controllers.registry import build_controller
 from drift_testbed.drivers.live import (
     KEY_HELP,
@@ -30,11 +30,13 @@ from drift_testbed.drivers.live import (
     ScriptInput,
     read_script,
 )
+from drift_testbed.drivers.gamepad import GamepadInput
+from drift_testbed.drivers.viewer import ViewerObserver, check_display
 from drift_testbed.drivers.recording import InputRecorder, dump_toml, recorded_scenario
-from drift_testbed.experiments.drift import DriftResult, score_run, write_drift_outputs
+from drift_testbed.events import Termination
+from drift_testbed.runs.drift import DriftResult, score_run, write_drift_outputs
 from drift_testbed.folder_lock import lock_output_folder
 from drift_testbed.plants.api import PlanarState
-from drift_testbed.sim.events import Termination
 from drift_testbed.sim.loop import run_closed_loop
 from drift_testbed.sim.observer import ObserverGroup, RunInfo
 
@@ -113,8 +115,6 @@ def drive(data: dict, source_name: str, spec: InputSpec, out: Path, *,
         # start from the scenario's initial wheel and pedal (e.g. cruising at 20 %)
         source.set_initial(sc.driver.steer(0.0), sc.driver.throttle(0.0))
     if not headless:
-        from drift_testbed.drivers.viewer import check_display
-
         check_display()
     # the folder is taken (and made) once the drive can start: one writer per folder
     with lock_output_folder(out, "drive"):
@@ -127,8 +127,6 @@ def _drive(data: dict, sc, source_name: str, spec: InputSpec, out: Path, *,
            headless: bool, source, rerun_observer, sync_every: int, plots: bool,
            pacing: PacingSettings, progress) -> DriveOutcome:
     viewer = None
-    if not headless:
-        from drift_testbed.drivers.viewer import ViewerObserver
     plant = sc.build_plant()
     plant.reset(PlanarState(speed_mps=sc.initial_speed_mps))
     controller = build_controller(sc)
@@ -167,7 +165,7 @@ def _drive(data: dict, sc, source_name: str, spec: InputSpec, out: Path, *,
     # the file to write must load (it is the drive's record): the same text, parsed as
     # scenario.load would read it from the file
     rec_sc = scenario_mod.scenario_from_dict(
-        scenario_mod.parse_scenario_text(recorded_text, str(recorded_path)), str(recorded_path))
+        parse_toml(recorded_text, str(recorded_path)), str(recorded_path))
     metrics = score_run(rec_sc, loop, plant)
     metrics["drive"] = {"input": spec.label, "ended_by": driver.ended_by,
                         "base_scenario": source_name, "recorded_scenario": RECORDED_FILE,
@@ -184,8 +182,6 @@ def _make_source(spec: InputSpec, script) -> InputSource:
     if spec.kind == "script":
         return ScriptInput(script)
     if spec.kind == "gamepad":
-        from drift_testbed.drivers.gamepad import GamepadInput
-
         return GamepadInput()
     return KeyboardInput()
 

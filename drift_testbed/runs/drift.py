@@ -16,14 +16,14 @@ import numpy as np
 
 from drift_testbed.controllers.registry import build_controller
 from drift_testbed.drivers import ScriptedDriver
-from drift_testbed.experiments.run_folder import RunFolderWriter
+from drift_testbed.events import Termination
 from drift_testbed.folder_lock import lock_output_folder
 from drift_testbed.outputs import json_text
 from drift_testbed.plants.api import PlanarState
-from drift_testbed.scenario import Scenario
+from drift_testbed.run_folder import RunFolderWriter
+from drift_testbed.scenario import Scenario, load
 from drift_testbed.sim import interrupt
 from drift_testbed.sim.archive import StateArchive
-from drift_testbed.sim.events import Termination
 from drift_testbed.sim.loop import run_closed_loop
 from drift_testbed.sim.observer import ObserverGroup, RunInfo, RunObserver
 from drift_testbed.sim.recorder import Recorder
@@ -101,7 +101,7 @@ def write_drift_outputs(out: Path, scenario: Scenario, result: DriftResult,
                         plots: bool = True, extra_files: dict[str, bytes] | None = None) -> None:
     """timeseries.csv, metrics.json, states.npz, plant.json, `extra_files` (a drive's
     drive.toml) and (unless plots=False) the figures, as a complete run folder
-    (experiments.run_folder: each file renamed into place, complete.json last)."""
+    (drift_testbed.run_folder: each file renamed into place, complete.json last)."""
     rec = result.recorder
     arrays = {"time_s": rec.column("time_s"), "x_m": rec.column("x_m"),
               "y_m": rec.column("y_m"), "heading_rad": rec.column("heading_rad"),
@@ -123,6 +123,8 @@ def write_drift_outputs(out: Path, scenario: Scenario, result: DriftResult,
                                      + "\n").encode())
         w.write_bytes("metrics.json", json_text(result.metrics).encode())
         if plots:
+            # imported here: matplotlib costs 0.6-3 s (drift_testbed.viz.pyplot), which
+            # --no-plots runs and sweep workers never pay
             from drift_testbed.viz.plots import drift_figures
 
             with w.folder("the figures", first="time_history.png") as stage:
@@ -171,6 +173,4 @@ def run_drift_scenario(scenario: Scenario, out: Path, progress=None,
 
 def closed_loop_real_time_factor(scenario_name: str = "paper-drift") -> float:
     """The whole scenario (1 kHz plant + 100 Hz NMPC), no outputs written."""
-    from drift_testbed.scenario import load
-
     return run_drift(load(scenario_name)).metrics["real_time_factor"]
