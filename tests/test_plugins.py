@@ -168,7 +168,7 @@ def test_two_run_sweep_on_a_dask_cluster(plugin_env, tmp_path, monkeypatch):
     for folder in reversed(plugin_env["PYTHONPATH"].split(os.pathsep)):
         monkeypatch.syspath_prepend(folder)
     with distributed.LocalCluster(host="127.0.0.1", processes=True, n_workers=2,
-                                  threads_per_worker=1, dashboard_address=None,
+                                  threads_per_worker=1, dashboard_address=":0",
                                   scheduler_port=0) as lc:
         out = cli(plugin_env, "sweep", "paper-drift", "--plant", "toy-bicycle", *SHORT,
                   "--vary", "friction=0.95,1.0", "--scheduler", lc.scheduler_address,

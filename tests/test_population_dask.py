@@ -24,7 +24,7 @@ COMPARED = ["driver", "plant_seed", "reaction_delay_s", "throttle_shift_s",
 @pytest.fixture
 def cluster():
     with distributed.LocalCluster(host="127.0.0.1", processes=True, n_workers=2,
-                                  threads_per_worker=1, dashboard_address=None,
+                                  threads_per_worker=1, dashboard_address=":0",
                                   scheduler_port=0) as lc:
         yield lc.scheduler_address
 

@@ -33,10 +33,11 @@ def _rows(path: Path) -> list[dict]:
 
 @pytest.fixture
 def cluster():
-    # dashboard_address=None: no Bokeh dashboard, which would warn if bokeh is missing
-    # or port 8787 is taken (pytest turns warnings into errors).
+    # dashboard_address=":0": the HTTP server on a free port (None means 8787, which two
+    # clusters started at once, e.g. on two xdist workers, fight over: a warning, an error
+    # here).
     with distributed.LocalCluster(host="127.0.0.1", processes=True, n_workers=2,
-                                  threads_per_worker=1, dashboard_address=None,
+                                  threads_per_worker=1, dashboard_address=":0",
                                   scheduler_port=0) as lc:
         yield lc.scheduler_address
 
@@ -83,7 +84,7 @@ def test_a_scheduler_without_workers_is_refused_not_waited_on(tmp_path, capsys, 
 
     monkeypatch.setattr(execute, "WORKER_WAIT_S", 2.0)
     with distributed.LocalCluster(host="127.0.0.1", n_workers=0, processes=True,
-                                  dashboard_address=None, scheduler_port=0) as cluster:
+                                  dashboard_address=":0", scheduler_port=0) as cluster:
         rc = cli.main(["sweep", str(DATA / "short-drift.toml"), "--vary", "friction=1.0",
                        "--scheduler", cluster.scheduler_address, "--out", str(tmp_path),
                        "--quiet"])
