@@ -7,7 +7,7 @@ Runs the scenario alternately without and with a RerunObserver writing an .rrd
 each, the CPU time of the process (all threads: rerun encodes and writes in
 background threads, and CPU time is less disturbed by other load on a shared
 machine than wall time) and the time spent inside the observer's hooks. The
-issue's limit is +30 % of the run's wall time. The observer compacts the file when it
+target is at most +30 % of the run's wall time. The observer compacts the file when it
 closes it (`rerun rrd optimize`, inside on_end, so inside the loop wall time); the size
 as streamed and the compaction time are reported separately.
 """

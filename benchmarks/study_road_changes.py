@@ -1,13 +1,13 @@
-"""Road changes and steadiness across plants (issue 23): hold, spin, hand-back and the
+"""Road changes and steadiness across plants: hold, spin, hand-back and the
 5-95 % spread of the applied throttle and wheel in each held window.
 
     python benchmarks/study_road_changes.py DIR [DIR ...] [--markdown]
 
 DIR is a `drift-testbed matrix` output folder (DIR/<scenario>/<plant>/) or a single
-run folder (metrics.json + timeseries.csv). Steadiness is measured here until the
-shared verdict (issue 22) lands: in each of metrics.json's hold_windows_s, the 95th
-minus the 5th percentile of applied_throttle_pct and of applied_steer_rad. The
-targets of issue 23 are printed next to the numbers: hold <= 0.05 rad, throttle
+run folder (metrics.json + timeseries.csv). Steadiness is measured here as the
+shared verdict (main b39825d) measures it: in each of metrics.json's hold_windows_s,
+the 95th minus the 5th percentile of applied_throttle_pct and of applied_steer_rad. The
+friction estimate's targets are printed next to the numbers: hold <= 0.05 rad, throttle
 spread <= 25 %, wheel spread <= 2 rad, no spin, handed back.
 """
 

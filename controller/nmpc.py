@@ -105,15 +105,15 @@ class NmpcSettings:
     # The steering actuator's rate, 2 rad/s at the road wheel (an electric rack; the MuJoCo
     # car's steering_rate_limit_radps) / steering ratio 0.048 = 41.7 rad/s at the wheel. The
     # paper's structure used 4 pi (0.6 rad/s at the road wheel): on the double-track car the
-    # catch then ramps at the NMPC's own bound and spins at mu x 0.8 (issue 13; README).
+    # catch then ramps at the NMPC's own bound and spins at mu x 0.8 (README).
     max_steer_rate_radps: float = 2.0 / 0.048
     max_throttle_rate_pctps: float = 1500.0
     weight_speed: float = 1e4
     weight_sideslip: float = 1e3
     # 50, not 150: with the actuator's rate bound the counter-steer may be quick; 150 slows
-    # the catch on the wheel-spin plants (paper-drift tuning, issue 13).
+    # the catch on the wheel-spin plants (paper-drift tuning).
     weight_steer_rate: float = 50.0
-    # 300, not the paper's 1e3 (issue 13): a quicker lift when the rear lets go. With the
+    # 300, not the paper's 1e3: a quicker lift when the rear lets go. With the
     # sliding tyre (VehicleParams.sliding_friction_ratio) 1e3 leaves the CommonRoad car in
     # a 0.118 rad throttle oscillation, 300 holds 0.071 rad; MuJoCo 0.023 -> 0.012 rad.
     # 100-150 (measured before the sliding tyre) loosened the MuJoCo deep drift to

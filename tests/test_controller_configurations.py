@@ -1,4 +1,4 @@
-"""The two controller configurations: this project's default (issue 13) and "paper" (the
+"""The two controller configurations: this project's default and "paper" (the
 paper's structure), and how a scenario picks and overrides them."""
 
 from __future__ import annotations

@@ -78,9 +78,9 @@ def test_assisted_drift_passes_the_verdict(results, name):
 
 @pytest.mark.parametrize("name", ["paper-drift", "paper-drift-right"])
 def test_no_tyre_chatter_in_the_drift(results, name):
-    # issue 10: every tyre on the road on >= 99.5 % of the steps (measured 100 %; the old
-    # tyre: ~30 % on the sliding rear), and a yaw rate without step-to-step fuzz during
-    # the holds (measured 0.0011-0.0013 rad/s; the old tyre 0.0103)
+    # the calibrated tyre's target: every tyre on the road on >= 99.5 % of the steps
+    # (measured 100 %; the old tyre: ~30 % on the sliding rear), and a yaw rate without
+    # step-to-step fuzz during the holds (measured 0.0011-0.0013 rad/s; the old tyre 0.0103)
     m = results(name)
     assert min(m["contact_coverage"].values()) >= 0.995
     assert m["hold_yaw_rate_roughness_radps"] <= 0.01

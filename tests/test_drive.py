@@ -71,7 +71,7 @@ def _rows(path: Path) -> list[dict]:
         return list(csv.DictReader(fh))
 
 
-# --- the reproduction (the test) --------------------------------------------------
+# --- the reproduction ----------------------------------------------------------------------
 
 def test_a_scripted_drive_replays_sample_for_sample(tmp_path, capsys):
     out, replay = tmp_path / "drive", tmp_path / "replay"

@@ -1,4 +1,5 @@
-"""Drift equilibria: the REFERENCE.md Sec. 3 sanity point, residuals, classification."""
+"""Drift equilibria: the sanity point of the paper's model at its nominal reference,
+residuals, classification."""
 
 import dataclasses
 import itertools
@@ -25,7 +26,9 @@ def solver():
 
 
 def test_sanity_point():
-    # REFERENCE.md's point is the paper's model: eq. (2)'s flat Fiala tyre, static loads
+    # the paper's model (Table I, eq. (2)'s flat Fiala tyre, static loads, the rear friction
+    # circle) at V = 20 m/s, beta = -0.43 rad (Cortese et al., Sec. IV-A) has one drift
+    # equilibrium: r = 0.4576 rad/s, road-wheel angle -0.2894 rad, F_xr = 4951 N, a saddle
     eqs = EquilibriumSolver(PAPER_MODEL).solve(20.0, -0.43)
     assert len(eqs) == 1
     e = eqs[0]

@@ -228,7 +228,7 @@ def test_a_wet_road_is_learnt_on_the_wheel_spin_plants(plant):
     "grippier road the car has no power drift at the request (beta_ref -0.35 rad at 17 "
     "m/s, open differential): the throttle sits at 100 % from 21 s, V falls to 11.9 m/s "
     "and beta to -0.08 rad (hold 0.092 rad; without the estimate 0.084, the same loss); "
-    "branch issue-23, docs/results/road-changes.md"))
+    "main 269c612, docs/results/road-changes.md"))
 def test_mujoco_holds_a_friction_rise():
     m, _, _ = _road_change("paper-drift-friction-rise", "mujoco")
     _assert_holds(m)

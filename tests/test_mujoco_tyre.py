@@ -1,10 +1,10 @@
-"""The calibrated MuJoCo contact tyre against issue 10's figures, the legacy tyre, and the
+"""The calibrated MuJoCo contact tyre against its target figures, the legacy tyre, and the
 contact-coverage count.
 
 The figures (plant-check on the calibrated car, docs/plants/mujoco.md): C front
 124-133 kN/rad and rear 155-158 kN/rad at 8-30 m/s, front peak 1.0 mu F_z at 0.079 rad,
 rear 0.97 mu F_z at 0.068 rad, longitudinal peak at slip ratio 0.052. The asserts are the
-issue's limits (C +/- 20 % of Table I, peak +/- 10 % of mu F_z at 0.06-0.20 rad, slip
+target limits (C +/- 20 % of Table I, peak +/- 10 % of mu F_z at 0.06-0.20 rad, slip
 ratio 0.03-0.20): physics is deterministic, so a failure is a real change of the tyre.
 """
 
@@ -58,7 +58,7 @@ def test_cornering_stiffness_at_20_mps_is_table_i(sweep_20, axle):
 
 @pytest.mark.parametrize("speed", [8.0, 30.0])
 def test_cornering_stiffness_does_not_grow_with_speed(plant, sweep_20, speed):
-    # the ends of the issue's 8-30 m/s range; the legacy tyre's C grows ~3.7x over it
+    # the ends of the target's 8-30 m/s range; the legacy tyre's C grows ~3.7x over it
     s = stiffness_sweep(plant, speed)
     for axle in ("front", "rear"):
         c = getattr(s, axle).cornering_stiffness_npr
@@ -181,10 +181,10 @@ def test_normal_loads_are_smooth_in_a_drift(plant):
 
 
 def test_legacy_tyre_reproduces_the_old_paper_drift():
-    # the car before issue 10, bit for bit: the shipped controller holds paper-drift on it
-    # too while its tyres chatter. Pinned to today's defaults (hold 0.0338 rad, handed back
-    # at 33.91 s; before the lateral friction estimate: 0.0281 rad, 34.15 s; before the
-    # rear load transfer: 0.0393 rad, 34.58 s; before the sliding
+    # the car before the calibrated tyre, bit for bit: the shipped controller holds
+    # paper-drift on it too while its tyres chatter. Pinned to today's defaults (hold
+    # 0.0338 rad, handed back at 33.91 s; before the lateral friction estimate: 0.0281 rad,
+    # 34.15 s; before the rear load transfer: 0.0393 rad, 34.58 s; before the sliding
     # tyre: 0.0357 rad, 34.44 s; the old tuning: 0.0388 rad, 34.89 s), as tightly as
     # before: a change of the legacy car or of the controller shows here.
     from drift_testbed.runs.drift import run_drift
@@ -197,5 +197,5 @@ def test_legacy_tyre_reproduces_the_old_paper_drift():
     assert min(m["contact_coverage"].values()) < 0.5  # measured 0.46 on the rear left
     # measured 0.0108 (0.0096 before the lateral friction estimate, 0.0103 before the rear
     # load transfer, 0.0098 before the sliding tyre, 0.0105 with the old tuning), about
-    # issue 10's 0.01 criterion; the calibrated tyre's paper-drift: 5e-5 rad/s
+    # the targets' 0.01 criterion; the calibrated tyre's paper-drift: 5e-5 rad/s
     assert m["hold_yaw_rate_roughness_radps"] == pytest.approx(0.0108, abs=5e-4)

@@ -43,7 +43,7 @@ def lockstep(settings: NmpcSettings, seconds: float, x0=(15.0, 0.0, 0.0, 0.0, 0.
 
 def test_compiled_and_interpreted_agree_step_by_step():
     diffs, infos, fast, slow = lockstep(NmpcSettings(**OBSERVER), 3.0)
-    assert diffs.max() <= 1e-6  # the bound on u0 over a closed-loop run
+    assert diffs.max() <= 1e-6  # the required bound on u0 over a closed-loop run
     assert all(a.success and b.success for a, b in infos)
     assert [a.qp_iterations for a, _ in infos] == [b.qp_iterations for _, b in infos]
     np.testing.assert_allclose(fast.predicted_states, slow.predicted_states, atol=1e-6)

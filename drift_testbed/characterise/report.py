@@ -192,7 +192,7 @@ def plot_tyre_overlay(results: list[Characterisation], path: Path,
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=7, loc="lower right")
     ax = axes[2]
-    ax.axvspan(0.03, 0.20, color="0.9", label="issue 10 target: peak at 0.03-0.20")
+    ax.axvspan(0.03, 0.20, color="0.9", label="target: peak at 0.03-0.20")
     for i, res in enumerate(results):
         lc = res.longitudinal
         if lc is None or not lc.slip_ratio:

@@ -107,7 +107,7 @@ def main(args) -> int:
     title = f"{title}\n{model}" if title else model
     out.parent.mkdir(parents=True, exist_ok=True)
     # imported here, not at the top: it loads matplotlib, which made building the CLI's
-    # parser (every command, `--help` too) 5.1-5.9 s -> 7.7-8.9 s (issue 25, loaded machine)
+    # parser (every command, `--help` too) 5.1-5.9 s -> 7.7-8.9 s (measured, loaded machine)
     from drift_testbed.viz.plots import phase_plane_figure
 
     phase_plane_figure(out, portrait, state, title)

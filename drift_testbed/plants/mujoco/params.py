@@ -7,7 +7,7 @@ import dataclasses
 from controller.validation import require, short_repr
 from drift_testbed.plants.common import SteerByWireParams
 
-#: tyre variants of a MuJoCo car: the calibrated contact tyre and the one before issue 10
+#: tyre variants of a MuJoCo car: the calibrated contact tyre and the one before it
 TYRES = ("calibrated", "legacy")
 
 
@@ -26,8 +26,8 @@ class MujocoPlantParams(SteerByWireParams):
     | --- | --- | --- |
     | model | - | name of a built-in MJCF car (a folder of models/mjcf with a scene.xml) |
     | tyre | - | "calibrated" (default: Table I cornering stiffness at every speed, no chatter) or
-      "legacy" (the tyre before issue 10: stiffness proportional to speed, chattering
-      sliding contacts), see docs/plants/mujoco.md "Tyres" |
+      "legacy" (the tyre before the calibrated one: stiffness proportional to speed,
+      chattering sliding contacts), see docs/plants/mujoco.md "Tyres" |
 
     Compile-time (applied with MjSpec, see drift_testbed.plants.mujoco.variants):
 

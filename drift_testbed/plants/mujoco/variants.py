@@ -170,9 +170,10 @@ def _set_spring_preload(spec: mujoco.MjSpec, model: mujoco.MjModel, params) -> N
             joint.springref = springref
 
 
-# The tyre of every car before issue 10 (commit a9d0b4d): MuJoCo's default normal contact,
-# impratio 10 against stick creep, a constant friction damping of 30 /s. Its cornering
-# stiffness grows in proportion to speed and its sliding contacts chatter (README "Tyres");
+# The tyre of every car before the calibrated one (commit a9d0b4d): MuJoCo's default
+# normal contact, impratio 10 against stick creep, a constant friction damping of 30 /s.
+# Its cornering stiffness grows in proportion to speed and its sliding contacts chatter
+# (README "Tyres");
 # kept as tyre = "legacy" for mismatch studies.
 LEGACY_TYRE = {"impratio": 10.0, "solref": (0.02, 1.0), "solimp": (0.9, 0.95, 0.001, 0.5, 2.0),
                "slip_decay_per_s": 30.0}

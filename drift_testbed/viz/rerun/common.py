@@ -119,7 +119,7 @@ SLIP_SERIES = [
 
 def import_rerun():
     # imported here, not at the top: rerun costs 1-3 s to import on the shared 2-core
-    # machine (measured for issue 25), which a run that records nothing never pays
+    # machine (measured), which a run that records nothing never pays
     try:
         import rerun
     except ImportError as exc:

@@ -44,7 +44,7 @@ class CarGeometry:
 
     def __init__(self, model):
         # imported here: only MJCF plants have geometry, and mujoco costs 0.5-1.5 s to
-        # import (measured for issue 25) in every sweep worker that records nothing
+        # import (measured) in every sweep worker that records nothing
         import mujoco
 
         self._mujoco = mujoco
