@@ -12,7 +12,7 @@ DIR/friction_adaptation.json with the numbers.
 
 "Converged" in the table: the first time after the step at which the rear estimate
 has moved half of the way from its value just before the step to the end value of the
-run (the estimate is an effective friction, README "Choices", so its end value, not the
+run (the estimate is an effective friction, docs/design-choices.md, so its end value, not the
 road's, is the reference).
 """
 

@@ -17,7 +17,7 @@ transfer) into a large, wrong change of mu. Outside the gate the estimate stays 
 
 What "mu" means here: the friction that makes the model's axle forces match the
 car's. On a car whose tyres differ from Fiala's (stiffer, load transfer, combined
-slip of another shape) it is an effective value, not the road's. README, "Choices".
+slip of another shape) it is an effective value, not the road's. docs/design-choices.md.
 """
 
 from __future__ import annotations

@@ -82,7 +82,7 @@ def front_lateral_force(alpha_f, mu_front, vp: VehicleParams):
 # observer carries. The cost, measured: more spins at low road friction (Monte-Carlo
 # 21 of 180 draws against 6), where the model, at mu = 1, trusts a little throttle to
 # load the rear in the catch (below ~1.7 kN of drive force h / L mu^2 F_z > F_x) and
-# lifts too little; an estimate of mu is what would close it. README "Choices".
+# lifts too little; an estimate of mu is what would close it. docs/design-choices.md.
 # The transfer is computed from the rear force saturated at the static load (one
 # fixed-point pass; the loop F_zr -> F_xr -> F_zr is thereby broken smoothly) and bounded
 # to +/- MAX_LOAD_TRANSFER_FRACTION of the static rear load.

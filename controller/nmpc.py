@@ -47,12 +47,13 @@ QP_MODES = ("robust", "balance", "speed", "speed_abs")  # HPIPM's solver modes
 
 @dataclasses.dataclass(frozen=True)
 class NmpcSettings:
-    """NMPC settings; defaults from paper Sec. IV except where noted below.
+    """NMPC settings; defaults from paper Sec. IV except where noted below (each
+    deviation and its evidence: docs/design-choices.md).
 
     | field | unit | meaning |
     | --- | --- | --- |
     | sample_time_s | s | Ts (paper: 10 ms) |
-    | horizon_steps | - | T / Ts: the horizon T in samples (paper: not given; README) |
+    | horizon_steps | - | T / Ts: the horizon T in samples (paper: not given) |
     | shooting_intervals | - | N, intervals of the shooting grid over T (N = T / Ts: uniform) |
     | max_speed_mps | m/s | V_max, scales the speed weight |
     | max_sideslip_rad | rad | beta_max, scales the sideslip weight |
@@ -61,7 +62,7 @@ class NmpcSettings:
     | max_steer_rate_radps | rad/s | u_delta bound (steering-wheel rate) |
     | max_throttle_rate_pctps | %/s | u_tau bound |
     | weight_speed, weight_sideslip, weight_steer_rate, weight_throttle_rate | - | numerators of W |
-    | weight_normalisation | - | "literal": w = num / max; "squared": w = num / max^2 (README) |
+    | weight_normalisation | - | "literal": w = num / max; "squared": w = num / max^2 |
     | weight_front_slip, front_slip_scale_rad | -, rad | weight of the front-slip soft limit |
     | front_slip_limit_fraction | - | front slip free up to this share of Fiala's saturation |
     | weight_sideslip_rate, max_sideslip_rate_radps | -, rad/s | soft limit on abs(d beta/dt) |
@@ -73,7 +74,7 @@ class NmpcSettings:
     | qp_mode | - | HPIPM mode: robust, balance, speed, speed_abs |
     | qp_warm_start | - | HPIPM primal warm start (from the shifted plan: a zero step) |
     | jit | - | the whole RTI sample as C, compiled once and cached (false: interpreted) |
-    | disturbance_observer | - | offset-free extension (not in the paper), see README |
+    | disturbance_observer | - | offset-free extension (not in the paper) |
     | disturbance_filter_time_s | s | time constant of the disturbance estimate |
     | disturbance_channels | - | observer channels: subset of "speed,sideslip,yaw_rate" (others 0) |
     | max_disturbance_speed_mps2 | m/s^2 | bound of the estimate on dV/dt |
@@ -83,8 +84,8 @@ class NmpcSettings:
 
     sample_time_s: float = 0.01
     # Deviations from the paper's numbers that the paper's structure keeps too
-    # (controller.paper), each settled by the nominal-convergence experiment (README
-    # "Choices where the paper is silent"): T = 0.8 s (80 samples; 0.6 s converges too
+    # (controller.paper), each settled by the nominal-convergence experiment
+    # (docs/design-choices.md): T = 0.8 s (80 samples; 0.6 s converges too
     # slowly from a right turn, 1 s costs 25 % more); squared normalisation of W
     # (literal: the drift diverges); speed numerator 1e4 instead of 1e3 and steer-rate
     # numerator 150 instead of 1.5e3 (paper values: the car settles in a 5 m/s donut or
@@ -105,7 +106,7 @@ class NmpcSettings:
     # The steering actuator's rate, 2 rad/s at the road wheel (an electric rack; the MuJoCo
     # car's steering_rate_limit_radps) / steering ratio 0.048 = 41.7 rad/s at the wheel. The
     # paper's structure used 4 pi (0.6 rad/s at the road wheel): on the double-track car the
-    # catch then ramps at the NMPC's own bound and spins at mu x 0.8 (README).
+    # catch then ramps at the NMPC's own bound and spins at mu x 0.8 (docs/design-choices.md).
     max_steer_rate_radps: float = 2.0 / 0.048
     max_throttle_rate_pctps: float = 1500.0
     weight_speed: float = 1e4
@@ -124,7 +125,7 @@ class NmpcSettings:
     # 0 weight = the paper's cost. 1000: without it, with the sliding tyre, MuJoCo holds
     # 0.087 / 0.083 rad instead of 0.012 / 0.029 and CommonRoad's deep drift spins (with
     # the flat tyre: front mu x 1.1 and 1 of 60 Monte-Carlo draws spun). Cost: a 0.004 rad
-    # RTI offset on the model (README).
+    # RTI offset on the model (docs/design-choices.md).
     weight_front_slip: float = 1000.0
     front_slip_scale_rad: float = 0.05
     front_slip_limit_fraction: float = 0.8
@@ -150,11 +151,11 @@ class NmpcSettings:
     # "speed_abs" (benchmarks/bench_rti_qp_solvers.py --modes, 20 intervals): QP 0.063 ms
     # against 0.074 (speed) and 0.098 (robust), u0 within 0.015 rad/s, 12 %/s of a converged
     # QP; in the calibrated-tyre paper-drift (median 6 iterations) RTI 0.17 instead of 0.26 ms;
-    # nominal-convergence and paper-drift metrics as with "speed" (README).
+    # nominal-convergence and paper-drift metrics as with "speed" (docs/design-choices.md).
     qp_mode: str = "speed_abs"
     qp_warm_start: bool = False
     jit: bool = True
-    # Not in the paper (README): offset-free NMPC. A constant disturbance on
+    # Not in the paper (docs/design-choices.md): offset-free NMPC. A constant disturbance on
     # [dV/dt, dbeta/dt, dr/dt], estimated from the one-step prediction error, is
     # added to the prediction model so that model mismatch does not leave a
     # steady tracking offset. Off: the paper's controller exactly.
@@ -174,7 +175,7 @@ class NmpcSettings:
     # CommonRoad the yaw correction winds to -3.5 rad/s^2 in the second after the
     # throttle step, where the rear grips longer than the model expects, and that learned
     # transient then delays the catch (with 5: hold 0.09 rad; 2: 0.07; 1: 0.055 but the
-    # deep drift 0.075; README "Across plants").
+    # deep drift 0.075; docs/results/across-plants.md).
     max_disturbance_speed_mps2: float = 5.0
     max_disturbance_sideslip_radps: float = 2.0
     max_disturbance_yaw_rate_radps2: float = 2.0

@@ -1,7 +1,7 @@
 """The paper's own controller as settings: its structure, without this project's additions.
 
 `PAPER_SETTINGS` maps a scenario section to the field values that turn the defaults
-(the configuration that transfers across plants, README "Choices") back into the
+(the configuration that transfers across plants, docs/design-choices.md) back into the
 controller of Sec. III: no disturbance observer, no friction adaptation, no soft limits
 beyond the paper's cost, the paper's throttle-rate weight, static axle loads and flat
 Fiala tyre (eq. (2); on the single-track plant, whose car is the controller's model, the

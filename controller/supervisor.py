@@ -73,7 +73,7 @@ class SupervisorSettings:
     handover_time_s: float = 1.0
     # Not in the paper (its beta_ref steps): beta_ref moves from the measured beta at
     # activation to kappa_beta delta_d at 1 rad/s, a reference governor that keeps the
-    # request reachable while the rear wheels spin up. Measured (README): no
+    # request reachable while the rear wheels spin up. Measured (docs/design-choices.md): no
     # pass/fail change on any plant; over 100 simulated drivers the worst peak |beta| is
     # 0.47 rad with it, 0.57 rad with the step. 0 = the paper's step.
     sideslip_ref_rate_radps: float = 1.0

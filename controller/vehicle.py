@@ -115,7 +115,7 @@ class VehicleParams:
     # Why it matters: with a flat rear the model cannot predict that a rear sliding past
     # its peak lets go, so the plans catch late; with it the CommonRoad car no longer spins,
     # the double-track paper-drift hold is 0.004 rad instead of 0.010 and MuJoCo's 0.012
-    # instead of 0.018 (README "What each addition does").
+    # instead of 0.018 (docs/results/additions.md).
     sliding_friction_ratio: float = 0.85
     sliding_slip_width: float = 0.2
     # Not in the paper (its model has static axle loads; 0.0 gives them back). The rear
@@ -123,7 +123,7 @@ class VehicleParams:
     # 0.5 m is the car's CoG height (an EV with a floor battery; the plants' cars have
     # 0.5 m, docs/plants/); it is a property of the car, not a tuning knob: on the
     # CommonRoad car h = 0.3 / 0.5 / 0.7 in the model give a paper-drift hold of 0.054 /
-    # 0.046 / 0.057 rad, the best at the car's own value (README "Choices").
+    # 0.046 / 0.057 rad, the best at the car's own value (docs/design-choices.md).
     cog_height_m: float = 0.5
     motor: MotorParams = dataclasses.field(default_factory=MotorParams)
 

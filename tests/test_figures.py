@@ -1,5 +1,6 @@
 """The PNG figures of a drift run: the phase planes are drawn at the instants the paper
-means (read from the run), and what the README says about them holds in the figure."""
+means (read from the run), and what docs/results/paper-scenarios.md says about them holds
+in the figure."""
 
 from __future__ import annotations
 
@@ -48,9 +49,10 @@ def test_fig4a_is_right_before_activation_with_the_pedal_floored(drift_run):
     sup = Supervisor(sc.supervisor, sc.vehicle)
     expected = sup.activation_threshold(f["speed_mps"], f["sideslip_rad"], f["throttle"])
     assert f["activation_threshold_radps"] == pytest.approx(expected, rel=2e-3)
-    # README: "at the Fig. 4a instant the yaw rate is above lambda r_ss,max"
+    # docs/results/paper-scenarios.md: at the Fig. 4a instant the yaw rate is above
+    # lambda r_ss,max
     assert abs(f["yaw_rate_radps"]) > f["activation_threshold_radps"]
-    # README: "no stable equilibrium: only a saddle" (the paper's saddle-node bifurcation)
+    # ... and the only equilibrium is a saddle (the paper's saddle-node bifurcation)
     assert f["equilibria"] and all(e["kind"] != "stable" for e in f["equilibria"])
 
 
@@ -69,7 +71,7 @@ def test_fig4b_is_in_the_middle_of_the_first_hold(drift_run):
 def test_fig4b_state_is_near_the_target(drift_run):
     _out, _metrics, facts = drift_run
     f = facts["4b"]
-    # README: "the state is within 0.1 rad of beta_ref" (the project's hold criterion,
+    # the state is within 0.1 rad of beta_ref (the hold bound of the robustness sweeps,
     # docs/robustness.md), i.e. in a neighbourhood of the target, as in the paper's Fig. 4b
     assert abs(f["sideslip_rad"] - f["target"][0]) <= 0.1
 

@@ -124,7 +124,7 @@ def test_the_rear_axle_carries_the_load_transfer_and_the_front_keeps_its_load():
     # bounded: a drive force the tyre cannot transmit does not lift the front off
     assert float(rear_axle_load_n(0.0, 0.0, 1e9, 1.0, vp)) <= 1.8 * fzr0
     # in a drift at 75 % throttle the rear keeps more side force than with static loads
-    # (6.8 against 4.3 kN; the CommonRoad car measured 6.2-7.5 kN, README "Choices"); the
+    # (6.8 against 4.3 kN; the CommonRoad car measured 6.2-7.5 kN, docs/design-choices.md); the
     # front's is unchanged
     x = (17.0, -0.25, 0.5, -0.1, float(vp.motor.rear_force_n(75.0, 17.0)))
     with_transfer = [float(f) for f in tyre_forces(*x, vp)]

@@ -26,7 +26,8 @@ def test_the_drift_transfers_to_another_plant(name, plant):
 # but in a 0.6 Hz limit cycle, applied throttle 5-95 % spread 61 % (> 25), wheel 4.5 rad
 # (> 2), an initiation that swings 0.17 rad past the request (> 0.1) and settles in 9.6 s
 # (> 3); deep: throttle 32 %, wheel 2.3 rad, overshoot 0.14 rad, settling 4.8 s. The rear
-# slip ratio follows the throttle ~0.4 s late, the model's rear force at once (README).
+# slip ratio follows the throttle ~0.4 s late, the model's rear force at once
+# (docs/results/across-plants.md).
 @pytest.mark.slow
 @pytest.mark.xfail(strict=True, reason="CommonRoad: a throttle/steering limit cycle, not a "
                    "steady drift (throttle spread 61 %, wheel 4.5 rad, settling 9.6 s)")

@@ -180,6 +180,6 @@ SPEC = ControllerSpec(
     name="assisted",
     build=lambda sc: AssistedDriftController(sc.vehicle, sc.nmpc, sc.supervisor, sc.estimator),
     description="the paper's supervisor + velocity-form RTI NMPC with this project's "
-                "additions (README; settings: [nmpc], [supervisor], [estimator], "
+                "additions (docs/design-choices.md; settings: [nmpc], [supervisor], [estimator], "
                 "model: [vehicle])",
 )

@@ -30,7 +30,7 @@ from drift_testbed.sim.observer import RunInfo, RunObserver
 from drift_testbed.sim.recorder import Recorder
 from drift_testbed.tasks.api import Task, spin_out
 
-# timeseries.csv columns every run has, in this order (README "Outputs of a drift run");
+# timeseries.csv columns every run has, in this order (docs/outputs.md);
 # the controller's own columns (Controller.log_columns) follow.
 LOOP_COLUMNS = [
     "time_s", "speed_mps", "sideslip_rad", "yaw_rate_radps", "speed_ref_mps",

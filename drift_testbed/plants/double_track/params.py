@@ -45,8 +45,8 @@ class DoubleTrackPlantParams(SteerByWireParams):
     """
 
     timestep_s: float = 0.001  # the paper's 1 kHz plant rate
-    cog_height_m: float = 0.5  # MuJoCo rwd_car README: EV with floor battery, 0.45-0.55 m
-    track_width_m: float = 1.6  # MuJoCo rwd_car README: class typical 1.58-1.60 m
+    cog_height_m: float = 0.5  # docs/plants/mujoco.md: EV with floor battery, 0.45-0.55 m
+    track_width_m: float = 1.6  # docs/plants/mujoco.md: class typical 1.58-1.60 m
     # 55/45: road cars carry more roll stiffness at the front (understeer at the limit);
     # the MuJoCo car's 45/50 kN/m springs have no anti-roll bars, this adds the usual one
     front_roll_stiffness_share: float = 0.55
@@ -70,8 +70,8 @@ class DoubleTrackPlantParams(SteerByWireParams):
     friction_load_sensitivity: float = 0.1
     rolling_resistance_coefficient: float = 0.01  # passenger tyres on asphalt 0.01-0.015
     wheel_radius_m: float = 0.33  # MotorParams.wheel_radius_m, 235/45 R18
-    wheel_inertia_kgm2: float = 1.2  # MuJoCo rwd_car README: 25 kg wheel + tyre, k 0.22 m
-    rotor_inertia_kgm2: float = 0.03  # MuJoCo rwd_car README (2.43 kg m^2 at the carrier)
+    wheel_inertia_kgm2: float = 1.2  # docs/plants/mujoco.md: 25 kg wheel + tyre, k 0.22 m
+    rotor_inertia_kgm2: float = 0.03  # docs/plants/mujoco.md (2.43 kg m^2 at the carrier)
     steering_limit_rad: float = 0.6  # the MuJoCo car's steering servo range
 
     def __post_init__(self) -> None:

@@ -173,7 +173,7 @@ def _set_spring_preload(spec: mujoco.MjSpec, model: mujoco.MjModel, params) -> N
 # The tyre of every car before the calibrated one (commit a9d0b4d): MuJoCo's default
 # normal contact, impratio 10 against stick creep, a constant friction damping of 30 /s.
 # Its cornering stiffness grows in proportion to speed and its sliding contacts chatter
-# (README "Tyres");
+# (docs/plants/mujoco.md);
 # kept as tyre = "legacy" for mismatch studies.
 LEGACY_TYRE = {"impratio": 10.0, "solref": (0.02, 1.0), "solimp": (0.9, 0.95, 0.001, 0.5, 2.0),
                "slip_decay_per_s": 30.0}

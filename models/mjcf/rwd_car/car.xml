@@ -14,11 +14,11 @@
        friction-circle coupling of longitudinal and lateral tyre force. impratio 1 (not
        10): the friction regulariser then lets a driven wheel creep in proportion to its
        force (peak at slip ratio ~0.04) instead of sticking up to mu F_z and then spinning
-       away (README "Tyres"). -->
+       away (docs/plants/mujoco.md). -->
   <option timestep="0.001" integrator="implicitfast" cone="elliptic" impratio="1"/>
 
   <custom>
-    <!-- Calibrated tyre (README "Tyres"): before every step the plant wrapper
+    <!-- Calibrated tyre (docs/plants/mujoco.md): before every step the plant wrapper
          (drift_testbed/plants/mujoco/tyre.py) sets each tyre pair's friction damping to
          b = K_axle / max(|v_x|, tyre_min_speed, |v_slip| / tyre_max_slip), so the axle
          cornering stiffness is the constant C_axle (Table I) instead of growing with speed.
@@ -30,7 +30,7 @@
     <numeric name="tyre_min_speed" data="2.0"/>
     <!-- slip (|v_slip| / |v_x|) above which b falls as 1 / |v_slip|: the tyre is saturated
          there (peak at ~0.07 rad), and capping b |v_slip| keeps a spinning wheel from
-         bouncing off the road (README "Tyres", chatter) -->
+         bouncing off the road (docs/plants/mujoco.md, chatter) -->
     <numeric name="tyre_max_slip" data="0.3"/>
   </custom>
 

@@ -25,7 +25,7 @@
   </worldbody>
 
   <contact>
-    <!-- Tyre-road contacts (README "Tyres" derives every number). condim 3: sliding
+    <!-- Tyre-road contacts (docs/plants/mujoco.md derives every number). condim 3: sliding
          friction only (the paper's model has no rolling resistance or self-aligning torque
          either). MuJoCo's friction constraint asks the contact slip velocity to decay at a
          rate b / dmax (direct-form solreffriction "-0 -b"), which makes the cornering

@@ -38,7 +38,7 @@ from controller.supervisor import Mode, Supervisor, blend
 from drift_testbed.controllers import MODE_CODES, Controller, ControllerSpec, ControlOutput
 from drift_testbed.events import Event, EventKind, Level
 
-# the `mode` column's codes, as README "Outputs of a drift run" defines them (the
+# the `mode` column's codes, as docs/outputs.md defines them (the
 # metrics read activation and handover from it)
 # the steering wheel's lock (paper Sec. IV: 3 pi rad)
 STEER_WHEEL_LOCK_RAD = 3 * math.pi
