@@ -83,19 +83,13 @@ class NmpcSettings:
     """
 
     sample_time_s: float = 0.01
-    # Deviations from the paper's numbers that the paper's structure keeps too
-    # (controller.paper), each settled by the nominal-convergence experiment
-    # (docs/design-choices.md): T = 0.8 s (80 samples; 0.6 s converges too
-    # slowly from a right turn, 1 s costs 25 % more); squared normalisation of W
-    # (literal: the drift diverges); speed numerator 1e4 instead of 1e3 and steer-rate
-    # numerator 150 instead of 1.5e3 (paper values: the car settles in a 5 m/s donut or
-    # spins); steering-wheel rate bound 4*pi instead of pi rad/s (with pi rad/s the
-    # counter-steer comes too late and the car spins from a straight-line start).
+    # Each default that is not the paper's has one line here saying what and why; the
+    # measurements behind it, per plant and with their commits, are in
+    # docs/design-choices.md (one home for those numbers).
+    # T = 0.8 s: the shortest horizon that converges from all six nominal starts.
     horizon_steps: int = 80
-    # 20 intervals, 10 ms growing to 70 ms (benchmarks/bench_rti_levers.py --quality): same
-    # nominal convergence (slowest 4.91-4.95 s) and paper-drift (on 5.00 s, off 34.87-34.93 s,
-    # hold 0.0385-0.0396 rad) as 80 uniform ones for 1/4 of the RTI time; one-interval beta
-    # error of the plan against 1 ms RK4 4e-4 rad at 16-40 intervals, 3e-3 at 12, 1.4e-2 at 8.
+    # 20 intervals, 10 ms growing to 70 ms: the closed loop of 80 uniform intervals for a
+    # quarter of the RTI time (benchmarks/bench_rti_levers.py --quality).
     shooting_intervals: int = 20
     max_speed_mps: float = 50.0
     max_sideslip_rad: float = math.pi / 3
@@ -103,79 +97,55 @@ class NmpcSettings:
     max_throttle_pct: float = 100.0
     min_stage_throttle_pct: float = 0.0
     min_terminal_throttle_pct: float = -100.0
-    # The steering actuator's rate, 2 rad/s at the road wheel (an electric rack; the MuJoCo
-    # car's steering_rate_limit_radps) / steering ratio 0.048 = 41.7 rad/s at the wheel. The
-    # paper's structure used 4 pi (0.6 rad/s at the road wheel): on the double-track car the
-    # catch then ramps at the NMPC's own bound and spins at mu x 0.8 (docs/design-choices.md).
+    # The steering actuator's own rate, 2 rad/s at the road wheel (an electric rack) over
+    # the steering ratio 0.048: with the paper's pi rad/s the counter-steer comes too late.
     max_steer_rate_radps: float = 2.0 / 0.048
     max_throttle_rate_pctps: float = 1500.0
+    # Numerators of W; with the paper's 1e3 for speed the car settles in a slow donut.
     weight_speed: float = 1e4
     weight_sideslip: float = 1e3
-    # 50, not 150: with the actuator's rate bound the counter-steer may be quick; 150 slows
-    # the catch on the wheel-spin plants (paper-drift tuning).
+    # 50 (paper 1.5e3): a quick catch with the actuator's rate bound on wheel-spin plants.
     weight_steer_rate: float = 50.0
-    # 300, not the paper's 1e3: a quicker lift when the rear lets go. With the
-    # sliding tyre (VehicleParams.sliding_friction_ratio) 1e3 leaves the CommonRoad car in
-    # a 0.118 rad throttle oscillation, 300 holds 0.071 rad; MuJoCo 0.023 -> 0.012 rad.
-    # 100-150 (measured before the sliding tyre) loosened the MuJoCo deep drift to
-    # 0.057-0.072 rad.
+    # 300 (paper 1e3): a quicker lift when the rear lets go.
     weight_throttle_rate: float = 300.0
+    # w = num / max^2 (Bryson); the paper's literal num / max diverges.
     weight_normalisation: str = "squared"
-    # Not in the paper: a soft limit on the front slip angle (controller.ocp.front_slip_excess).
-    # 0 weight = the paper's cost. 1000: without it, with the sliding tyre, MuJoCo holds
-    # 0.087 / 0.083 rad instead of 0.012 / 0.029 and CommonRoad's deep drift spins (with
-    # the flat tyre: front mu x 1.1 and 1 of 60 Monte-Carlo draws spun). Cost: a 0.004 rad
-    # RTI offset on the model (docs/design-choices.md).
+    # Not in the paper: a soft limit on the front slip past front_slip_limit_fraction of
+    # Fiala's saturation slip (controller.ocp.front_slip_excess): past saturation the
+    # linearised model sees no steering authority. 0 = the paper's cost.
     weight_front_slip: float = 1000.0
     front_slip_scale_rad: float = 0.05
     front_slip_limit_fraction: float = 0.8
-    # Not in the paper: a soft limit on abs(d beta / dt) (the sideslip-rate restriction of
-    # Sun et al. the paper cites; controller.ocp.residual). 0 = the paper's cost.
+    # Not in the paper, off: a soft limit on abs(d beta / dt) (Sun et al.'s sideslip-rate
+    # restriction, which the paper cites). 0 = the paper's cost.
     weight_sideslip_rate: float = 0.0
     max_sideslip_rate_radps: float = 1.0
-    # Not in the paper, available, off: a cost on the plan's throttle away from the applied
-    # throttle low-pass filtered (controller.ocp.residual; the controller sets the anchor
-    # every sample), so that the plans pay for a throttle cycle. On CommonRoad (whose rear
-    # slip follows the throttle ~0.4 s late) 300 ends the 0.6 Hz cycle (throttle spread 2-3
-    # % in the later windows instead of 56-60 %) but the car then settles off the request
-    # (beta -0.36 against -0.30, V 18.5 against 16.9 m/s: its front saturates below the
-    # model's slip, so steering loses authority) and the hold is 0.080 rad instead of 0.042;
-    # with weight_sideslip 3000 as well 0.047, handed back 2.7 s later. 0 = the paper's cost.
+    # Not in the paper, off: a cost on the plan's throttle away from the applied throttle
+    # low-pass filtered (the anchor, set every sample), so that plans pay for a throttle
+    # cycle; it ends CommonRoad's cycle but settles that car off the request. 0 = the
+    # paper's cost.
     weight_throttle_variation: float = 0.0
     throttle_variation_filter_time_s: float = 1.0
     integrator_substeps: int = 1
     qp_max_iterations: int = 50
-    # 1e-6 kept: in speed_abs it bounds only the duality measure; 1e-4 saves ~0.01 ms per QP
-    # but doubles |u0 - converged QP u0| (to 0.03 rad/s, 24 %/s).
+    # 1e-6: in speed_abs it bounds only the duality measure; 1e-4 saves ~0.01 ms per QP
+    # but doubles the first move's error against a converged QP.
     qp_tolerance: float = 1e-6
-    # "speed_abs" (benchmarks/bench_rti_qp_solvers.py --modes, 20 intervals): QP 0.063 ms
-    # against 0.074 (speed) and 0.098 (robust), u0 within 0.015 rad/s, 12 %/s of a converged
-    # QP; in the calibrated-tyre paper-drift (median 6 iterations) RTI 0.17 instead of 0.26 ms;
-    # nominal-convergence and paper-drift metrics as with "speed" (docs/design-choices.md).
+    # the fastest HPIPM mode whose first move stays within 0.015 rad/s of a converged QP
+    # (benchmarks/bench_rti_qp_solvers.py --modes).
     qp_mode: str = "speed_abs"
     qp_warm_start: bool = False
     jit: bool = True
-    # Not in the paper (docs/design-choices.md): offset-free NMPC. A constant disturbance on
-    # [dV/dt, dbeta/dt, dr/dt], estimated from the one-step prediction error, is
-    # added to the prediction model so that model mismatch does not leave a
-    # steady tracking offset. Off: the paper's controller exactly.
-    # On by default (the paper's controller: controller.paper): with it the hold error on
-    # the calibrated MuJoCo car is 0.02 rad, without it the drift settles off the request.
-    # 2 s: fast enough to remove the offset within the first hold phase, slow enough that
-    # the wheel spin-up transient at activation is not mistaken for a model offset.
+    # Not in the paper: offset-free NMPC. A constant disturbance on [dV/dt, dbeta/dt,
+    # dr/dt], estimated from the one-step prediction error and added to the model, so that
+    # model mismatch leaves no steady offset. Off: the paper's controller. 2 s: removes the
+    # offset within the first hold, slow enough not to learn the wheel spin-up transient.
     disturbance_observer: bool = True
     disturbance_filter_time_s: float = 2.0
-    # Observer channels (default all three = the behaviour before the option existed).
-    # paper-drift tuning (V_ref 19.7 m/s, steer 1.75/2.0/1.25 rad, filter 2 s): all three
-    # 0.073 rad hold RMS; "sideslip,yaw_rate" 0.075 but 1.61 m/s speed RMS; "sideslip" 0.150.
     disturbance_channels: str = "speed,sideslip,yaw_rate"
-    # Bounds of the estimate: about 0.5 g, 2 rad/s and 2 rad/s^2. A steady drift's model
-    # mismatch needs less (MuJoCo hold: |d_r| <= 0.8 rad/s^2); the bounds keep one bad
-    # measurement or a transient from throwing the prediction off. Yaw 2, not 5: on
-    # CommonRoad the yaw correction winds to -3.5 rad/s^2 in the second after the
-    # throttle step, where the rear grips longer than the model expects, and that learned
-    # transient then delays the catch (with 5: hold 0.09 rad; 2: 0.07; 1: 0.055 but the
-    # deep drift 0.075; docs/results/across-plants.md).
+    # About 0.5 g, 2 rad/s and 2 rad/s^2: above what a steady drift's mismatch needs, so
+    # that one bad measurement or the throttle step's transient does not throw the
+    # prediction off.
     max_disturbance_speed_mps2: float = 5.0
     max_disturbance_sideslip_radps: float = 2.0
     max_disturbance_yaw_rate_radps2: float = 2.0
