@@ -215,22 +215,40 @@ class CompiledLibrary:
         return self._make(self._by_name[name], buffers)
 
 
-class ScalarFunction:
-    """A CasADi Function of scalars to one scalar, evaluated by CasADi's virtual machine on
-    preallocated buffers (Function.buffer): ~1 us a call instead of the ~50 us of calling
-    the Function on Python floats (its argument conversions). Same arithmetic, same result."""
+class BufferedFunction:
+    """A CasADi Function evaluated by CasADi's virtual machine on preallocated buffers
+    (Function.buffer): `inputs` and `outputs` are numpy arrays of each argument's nonzeros
+    (dense: column-major), filled and read by the caller; a call costs ~1 us plus the
+    function's own arithmetic instead of the ~20-70 us of calling the Function on Python
+    numbers (its argument conversions). Same arithmetic, same result."""
+
+    def __init__(self, function: ca.Function):
+        self.function = function
+        self.inputs = [np.zeros(function.nnz_in(i)) for i in range(function.n_in())]
+        self.outputs = [np.zeros(function.nnz_out(i)) for i in range(function.n_out())]
+        self._buf, self._eval = function.buffer()
+        for i, b in enumerate(self.inputs):
+            self._buf.set_arg(i, memoryview(b))
+        for i, b in enumerate(self.outputs):
+            self._buf.set_res(i, memoryview(b))
+
+    def __call__(self) -> None:
+        self._eval()
+
+
+class ScalarFunction(BufferedFunction):
+    """A CasADi Function of scalars to one scalar on buffers (BufferedFunction): ~1 us a
+    call instead of the ~50 us of calling the Function on Python floats."""
 
     def __init__(self, function: ca.Function):
         if function.n_out() != 1 or function.nnz_out(0) != 1 or any(
                 function.nnz_in(i) != 1 for i in range(function.n_in())):
             raise ValueError(f"{function.name()}: scalar inputs and one scalar output expected")
-        self.function = function
+        super().__init__(function)
         self._in = np.zeros(function.n_in())
-        self._out = np.zeros(1)
-        self._buf, self._eval = function.buffer()
-        for i in range(function.n_in()):
+        for i in range(function.n_in()):  # one array for all the scalars: one assignment
             self._buf.set_arg(i, memoryview(self._in[i:i + 1]))
-        self._buf.set_res(0, memoryview(self._out))
+        self._out = self.outputs[0]
 
     def __call__(self, *values: float) -> float:
         self._in[:] = values

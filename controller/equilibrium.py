@@ -20,6 +20,7 @@ import casadi as ca
 import numpy as np
 from scipy.optimize import root
 
+from controller.compiled import BufferedFunction
 from controller.errors import ConfigError
 from controller.model import NU, NX, planar_dynamics, velocity_form_ode
 from controller.vehicle import VehicleParams
@@ -28,6 +29,11 @@ _RESIDUAL_TOL = 1e-7
 _DEDUPE_TOL = 1e-4
 _SCREEN_ITERATIONS = 40
 _SCREEN_TOL = 1e-4
+# track_root's Newton: at most this many steps, done once a step is below _STEP_TOL of
+# [1 rad/s, 1 rad, 1 kN] (quadratic convergence: the next error is ~1e-18 of them)
+_TRACK_ITERATIONS = 10
+_STEP_TOL = 1e-9
+_STEP_SCALE = np.array([1.0, 1.0, 1e3])
 
 
 @dataclasses.dataclass(frozen=True)
@@ -88,6 +94,7 @@ class EquilibriumSolver:
         res = res / ca.DM([1.0, 0.1, 1.0])
         self._res = ca.Function("equilibrium_residual", [z, sp], [res, ca.jacobian(res, z)])
         self._res_map, self._map_size = None, 0
+        self._res_buffered: BufferedFunction | None = None  # track_root's, built on first use
         xi = ca.SX.sym("xi", NX)
         f = velocity_form_ode(xi, ca.DM.zeros(NU), vp)[:3]
         self._jac = ca.Function("open_loop_jacobian", [xi], [ca.jacobian(f, xi[:3])])
@@ -123,11 +130,51 @@ class EquilibriumSolver:
         """One Newton solve from a nearby equilibrium (fast, for references that move
         smoothly); falls back to the full search, returns None if there is none."""
         if guess is not None:
-            z0 = np.array([guess.yaw_rate_radps, guess.road_wheel_angle_rad, guess.rear_force_n])
-            z = self._newton(z0, np.array([speed_mps, sideslip_rad]))
+            z = self._newton(_root(guess), np.array([speed_mps, sideslip_rad]))
             if z is not None:
                 return self._equilibrium(speed_mps, sideslip_rad, z)
         return pick_drift(self.solve(speed_mps, sideslip_rad), sideslip_rad)
+
+    def track_root(self, speed_mps: float, sideslip_rad: float,
+                   z0: np.ndarray | None) -> np.ndarray | None:
+        """[r, delta, F_xr] of the equilibrium track() finds from a nearby root z0 (None:
+        the full search), without its eigenvalues: a plain Newton on the residual through
+        Function.buffer, ~0.1 ms instead of scipy's ~1-2 ms, for a reference that moves
+        every few samples. It lands on scipy's root up to rounding (~1e-13 rad/s, measured
+        in tests/test_fast_paths.py); where it does not converge, track() decides."""
+        if z0 is not None:
+            z0 = np.asarray(z0, dtype=float)
+            z = self._newton_buffered(z0, speed_mps, sideslip_rad)
+            if z is None:  # track()'s own steps from here on
+                z = self._newton(z0, np.array([speed_mps, sideslip_rad]))
+            if z is not None:
+                return z
+        eq = pick_drift(self.solve(speed_mps, sideslip_rad), sideslip_rad)
+        return None if eq is None else _root(eq)
+
+    def _newton_buffered(self, z0: np.ndarray, speed_mps: float,
+                         sideslip_rad: float) -> np.ndarray | None:
+        if self._res_buffered is None:
+            self._res_buffered = BufferedFunction(self._res)
+        f = self._res_buffered
+        (z_in, sp_in), (res, jac) = f.inputs, f.outputs
+        sp_in[0], sp_in[1] = speed_mps, sideslip_rad
+        z = z0.copy()
+        for _ in range(_TRACK_ITERATIONS):
+            z_in[:] = z
+            f()
+            try:
+                dz = np.linalg.solve(jac.reshape(3, 3, order="F"), res)
+            except np.linalg.LinAlgError:
+                return None
+            if not np.all(np.isfinite(dz)):
+                return None
+            z = z - dz
+            if np.max(np.abs(dz) / _STEP_SCALE) < _STEP_TOL:
+                break
+        z_in[:] = z
+        f()
+        return z if np.all(np.isfinite(z)) and np.max(np.abs(res)) <= _RESIDUAL_TOL else None
 
     def _screen(self, guesses: np.ndarray, sp: np.ndarray) -> np.ndarray:
         """Plain Newton from every guess at once (one vectorised residual call per
@@ -176,6 +223,11 @@ class EquilibriumSolver:
         eig = np.linalg.eigvals(self.jacobian([speed, sideslip, r, steer_wheel, throttle]))
         eig = tuple(sorted((complex(e) for e in eig), key=lambda e: (e.real, e.imag)))
         return Equilibrium(speed, sideslip, r, delta, steer_wheel, throttle, fxr, eig)
+
+
+def _root(eq: Equilibrium) -> np.ndarray:
+    """The unknowns [r, delta, F_xr] of an equilibrium."""
+    return np.array([eq.yaw_rate_radps, eq.road_wheel_angle_rad, eq.rear_force_n])
 
 
 def in_domain(speed_mps: float, sideslip_rad: float) -> bool:

@@ -28,6 +28,8 @@ import math
 import casadi as ca
 import numpy as np
 
+from controller.compiled import BufferedFunction
+from controller.floats import clip, hypot
 from controller.model import NU, NX, front_lateral_force, rear_axle_capacity, slip_angles
 from controller.ocp import ND, NP, interval_step_function
 from controller.tyre import saturation_slip_tangent
@@ -263,8 +265,16 @@ class LateralFrictionEstimator:
         step = interval_step_function(vehicle, 1)
         xi, mu = ca.SX.sym("xi", NX), ca.SX.sym("mu")
         beta = step(xi, ca.DM.zeros(NU), ca.vertcat(ca.DM.zeros(ND), mu, mu, 0.0), ts)[1]
-        self._predict = ca.Function("lateral_friction_prediction", [xi, mu],
-                                    [beta, ca.jacobian(beta, mu)])
+        self._predict_function = ca.Function("lateral_friction_prediction", [xi, mu],
+                                             [beta, ca.jacobian(beta, mu)])
+        # on buffers: the same Function, ~20 us a sliding sample instead of ~90 us
+        self._predict = BufferedFunction(self._predict_function)
+        self._xi, self._mu_in = self._predict.inputs
+        self._beta_pred, self._beta_sens = self._predict.outputs
+        # Python floats, not numpy 2-vectors, for the per-sample arithmetic below (the
+        # same operations in the same order; tests/test_fast_paths.py pins them)
+        self._steady_gain = min(1.0, ts / STEADINESS_FILTER_S)
+        self._floor_gain = min(1.0, ts / settings.lateral_floor_smoothing_s)
         self.reset()
 
     def reset(self) -> None:
@@ -272,31 +282,38 @@ class LateralFrictionEstimator:
         self.learning = False
         self._error = self._sens = 0.0  # smoothed error rate and its sensitivity to mu
         self._beta_rate = 0.0  # smoothed d beta / dt (the steadiness gate)
-        self._accel = np.zeros(2)  # smoothed [dV/dt, V (d beta/dt + r)] (the floor)
+        self._accel = (0.0, 0.0)  # smoothed [dV/dt, V (d beta/dt + r)] (the floor)
         self.floor = 0.0
-        self._prev: np.ndarray | None = None
+        self._prev: tuple[float, ...] | None = None  # [V, beta, r, steer, throttle]
 
     @property
     def theta(self) -> np.ndarray:
         """What the prediction model uses on both axles: the estimate, or the vehicle's mu
         while the estimate is within lateral_deadband of it (continuous beyond)."""
+        return np.full(2, self._used())
+
+    def _used(self) -> float:
+        """theta's value (a float)."""
         nominal, band = self.vehicle.friction_coefficient, self.settings.lateral_deadband
         d = self.mu - nominal
         used = d if abs(d) >= 2 * band else math.copysign(2 * max(abs(d) - band, 0.0), d)
-        return np.full(2, nominal + used)
+        return nominal + used
 
-    def update(self, measured, disturbance=None) -> np.ndarray:
-        """New measurement [V, beta, r]; returns [mu, mu] (disturbance: unused, the estimate
-        explains the model's own error)."""
+    def update(self, measured, disturbance=None) -> tuple[float, float]:
+        """New measurement [V, beta, r]; returns (mu, mu), theta's values (disturbance:
+        unused, the estimate explains the model's own error)."""
         s, ts = self.settings, self.sample_time_s
-        y = np.asarray(measured, dtype=float)
+        y = (float(measured[0]), float(measured[1]), float(measured[2]))
         self.learning = sliding = False
         if self._prev is not None:
             self._track_acceleration(y)
             # outside a slide the model is not evaluated at all
             sliding = abs(y[1]) >= s.lateral_min_sideslip_rad
         if sliding:
-            pred, sens = (float(v) for v in self._predict(self._prev, self.mu))
+            self._xi[:] = self._prev
+            self._mu_in[0] = self.mu
+            self._predict()
+            pred, sens = float(self._beta_pred[0]), float(self._beta_sens[0])
             rate_error, rate_sens = (y[1] - pred) / ts, sens / ts
             # the error and its sensitivity are smoothed apart and divided after: their
             # noise is correlated (both depend on the held, noisy beta), and the mean of
@@ -319,7 +336,7 @@ class LateralFrictionEstimator:
             else:
                 change = max(step * ts / s.lateral_fall_time_constant_s,
                              -s.lateral_max_fall_rate_per_s * ts)
-            mu = float(np.clip(self.mu + change, s.min_friction, s.max_friction))
+            mu = clip(self.mu + change, s.min_friction, s.max_friction)
             # what the step already took out of the error: without it the smoothing's lag
             # overshoots a fall by 14 % of the step (1.0 -> 0.6: 0.545)
             self._error -= self._sens * (mu - self.mu)
@@ -327,21 +344,23 @@ class LateralFrictionEstimator:
         if not sliding:
             self._error = self._sens = 0.0
         self.mu = float(min(max(self.mu, self.floor), s.max_friction))
-        return self.theta
+        used = self._used()
+        return used, used
 
-    def _track_acceleration(self, y: np.ndarray) -> None:
+    def _track_acceleration(self, y: tuple[float, float, float]) -> None:
         """Smoothed d beta / dt and the car's acceleration from this and the previous
         measurement, and the floor it sets on mu."""
         s, ts, prev = self.settings, self.sample_time_s, self._prev
         beta_rate = (y[1] - prev[1]) / ts
-        self._beta_rate += min(1.0, ts / STEADINESS_FILTER_S) * (beta_rate - self._beta_rate)
-        accel = np.array([(y[0] - prev[0]) / ts, 0.5 * (y[0] + prev[0]) * (
-            beta_rate + 0.5 * (y[2] + prev[2]))])
-        self._accel += min(1.0, ts / s.lateral_floor_smoothing_s) * (accel - self._accel)
-        self.floor = float(np.hypot(*self._accel)) / (s.lateral_floor_margin
-                                                       * self.vehicle.gravity_mps2)
+        self._beta_rate += self._steady_gain * (beta_rate - self._beta_rate)
+        accel = ((y[0] - prev[0]) / ts,
+                 0.5 * (y[0] + prev[0]) * (beta_rate + 0.5 * (y[2] + prev[2])))
+        k, (a0, a1) = self._floor_gain, self._accel
+        self._accel = (a0 + k * (accel[0] - a0), a1 + k * (accel[1] - a1))
+        self.floor = hypot(*self._accel) / (s.lateral_floor_margin
+                                            * self.vehicle.gravity_mps2)
 
     def hold(self, measured, steer_wheel_rad: float, throttle_pct: float) -> None:
         """The state the next prediction starts from (as FrictionEstimator.hold)."""
-        self._prev = np.array([*np.asarray(measured, float)[:ND], steer_wheel_rad,
-                               throttle_pct])
+        self._prev = (float(measured[0]), float(measured[1]), float(measured[2]),
+                      float(steer_wheel_rad), float(throttle_pct))

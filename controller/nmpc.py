@@ -345,10 +345,10 @@ class RtiNmpc:
     def set_friction(self, mu_front: float, mu_rear: float) -> None:
         """The axle frictions the next samples predict with (an online estimate,
         controller.friction); kept across reset()."""
-        mu = np.array([mu_front, mu_rear], dtype=float)
-        if not (np.all(np.isfinite(mu)) and np.all(mu > 0)):
-            raise StateError(f"NMPC friction must be finite and > 0, got {mu.tolist()}")
-        self._mu[:] = mu
+        mf, mr = float(mu_front), float(mu_rear)  # floats: the check in ~1 us, not ~30
+        if not (math.isfinite(mf) and math.isfinite(mr) and mf > 0 and mr > 0):
+            raise StateError(f"NMPC friction must be finite and > 0, got {[mf, mr]}")
+        self._mu[0], self._mu[1] = mf, mr
 
     def set_throttle_anchor(self, throttle_pct: float) -> None:
         """The throttle the throttle-variation cost pulls the plans towards (%)."""

@@ -213,8 +213,11 @@ class Supervisor:
             if s.handover_time_s == 0 or elapsed >= s.handover_time_s - 1e-9:
                 self.mode = Mode.DRIVER
                 self.speed_ref_mps = math.nan
-        weight = {Mode.DRIVER: 1.0, Mode.ACTIVE: 0.0}.get(self.mode)
-        if weight is None:
+        if self.mode is Mode.DRIVER:  # (not a dict by mode: the enum's hash costs ~2 us)
+            weight = 1.0
+        elif self.mode is Mode.ACTIVE:
+            weight = 0.0
+        else:
             weight = min(1.0, (time_s - self._handover_start) / s.handover_time_s)
         controlling = self.mode is not Mode.DRIVER
         sideslip_ref = math.nan

@@ -139,3 +139,182 @@ def test_the_mujoco_plants_float_accessors_are_its_numpy_formulas_bit_for_bit():
             for field, want in ref.items():
                 assert np.asarray(getattr(w, field)).tobytes() == want.tobytes(), (k, field)
     assert abs(p.sideslip_rad()) > 0.1  # the run drifted
+
+
+class _NumpyLateralEstimator:
+    """LateralFrictionEstimator's per-sample arithmetic as it was written in numpy (main
+    before branch issue-26c), on the estimator's own state: the reference of its floats."""
+
+    def __init__(self, est):
+        self.est = est
+
+    def update(self, measured):
+        from controller.friction import STEADINESS_FILTER_S
+
+        e = self.est
+        s, ts = e.settings, e.sample_time_s
+        y = np.asarray(measured, dtype=float)
+        e.learning = sliding = False
+        if e._prev is not None:
+            prev = np.asarray(e._prev)
+            beta_rate = (y[1] - prev[1]) / ts
+            e._beta_rate += min(1.0, ts / STEADINESS_FILTER_S) * (beta_rate - e._beta_rate)
+            accel = np.array([(y[0] - prev[0]) / ts, 0.5 * (y[0] + prev[0]) * (
+                beta_rate + 0.5 * (y[2] + prev[2]))])
+            acc = np.asarray(e._accel)
+            acc = acc + min(1.0, ts / s.lateral_floor_smoothing_s) * (accel - acc)
+            e._accel = tuple(acc.tolist())
+            e.floor = float(np.hypot(*acc)) / (s.lateral_floor_margin * e.vehicle.gravity_mps2)
+            sliding = abs(y[1]) >= s.lateral_min_sideslip_rad
+        if sliding:
+            pred, sens = (float(v) for v in e._predict_function(np.asarray(e._prev), e.mu))
+            rate_error, rate_sens = (y[1] - pred) / ts, sens / ts
+            smooth = 1.0 if s.lateral_smoothing_s == 0 else min(1.0, ts / s.lateral_smoothing_s)
+            if e._sens == 0.0:
+                e._error, e._sens = rate_error, rate_sens
+            e._error += smooth * (rate_error - e._error)
+            e._sens += smooth * (rate_sens - e._sens)
+            e.learning = (abs(e._beta_rate) <= s.lateral_max_sideslip_rate_radps
+                          and abs(e._sens) * max(y[0], 1.0)
+                          >= s.lateral_gate_g * e.vehicle.gravity_mps2)
+        if e.learning:
+            step = e._error / e._sens
+            if step >= 0:
+                change = min(step * ts / s.lateral_time_constant_s, s.lateral_max_rate_per_s * ts)
+            else:
+                change = max(step * ts / s.lateral_fall_time_constant_s,
+                             -s.lateral_max_fall_rate_per_s * ts)
+            mu = float(np.clip(e.mu + change, s.min_friction, s.max_friction))
+            e._error -= e._sens * (mu - e.mu)
+            e.mu = mu
+        if not sliding:
+            e._error = e._sens = 0.0
+        e.mu = float(min(max(e.mu, e.floor), s.max_friction))
+        return e.theta
+
+
+def _drift_measurements(n: int, seed: int):
+    """[V, beta, r] and held commands of a car going into a slide on the single-track model
+    (a road of mu 0.9 under a car at its mu 1.0 equilibrium), with sensor noise: the
+    estimator learns, moves and leaves the slide."""
+    import casadi as ca
+
+    from controller.equilibrium import drift_equilibrium
+    from controller.model import NU
+    from controller.ocp import interval_step_function
+    from controller.vehicle import VehicleParams
+
+    vp = VehicleParams()
+    step = interval_step_function(vp, 1)
+    x = eq = np.array(drift_equilibrium(17.0, -0.30, vp).state)
+    rng = np.random.default_rng(seed)
+    out = []
+    for k in range(n):
+        y = x[:3] + rng.normal(0.0, [0.02, 0.004, 0.01])
+        if k >= 3 * n // 4:  # the last quarter measured straight: out of the slide
+            y[1] *= 0.1
+        out.append((y, x[3] + rng.normal(0.0, 0.01), x[4]))
+        x = np.asarray(step(ca.DM(x), ca.DM.zeros(NU), ca.DM([0, 0, 0, 0.9, 0.9, 0]),
+                            0.01)).ravel()
+        x = x + 0.1 * (eq - x)  # held near the drift (open loop it is unstable) ...
+        x[1] += rng.normal(0.0, 0.002)  # ... with a wandering sideslip
+    return out
+
+
+def _bits(value):
+    """A float's (or a tuple of floats') exact value, whatever its type; a bool as it is."""
+    if isinstance(value, bool | np.bool_):
+        return bool(value)
+    if isinstance(value, tuple):
+        return tuple(_bits(v) for v in value)
+    return float(value).hex()
+
+
+def test_the_lateral_friction_estimate_in_floats_is_its_numpy_formula_bit_for_bit():
+    """The estimator's prediction through Function.buffer and its arithmetic in Python
+    floats give what the CasADi call and the numpy 2-vectors gave, state by state."""
+    from controller.friction import FrictionEstimatorSettings, LateralFrictionEstimator
+    from controller.vehicle import VehicleParams
+
+    settings = FrictionEstimatorSettings(friction_adaptation=True, method="lateral")
+    fast, slow = (LateralFrictionEstimator(settings, VehicleParams(), 0.01) for _ in "ab")
+    reference = _NumpyLateralEstimator(slow)
+    learnt = outside = 0
+    for y, steer, throttle in _drift_measurements(600, seed=3):
+        got, want = fast.update(y), reference.update(y)
+        assert np.array(got).tobytes() == want.tobytes()
+        assert np.array(got).tobytes() == fast.theta.tobytes()
+        for name in ("mu", "floor", "_error", "_sens", "_beta_rate", "_accel", "learning"):
+            assert _bits(getattr(fast, name)) == _bits(getattr(slow, name)), name
+        learnt += fast.learning
+        outside += fast._sens == 0.0  # not sliding
+        for est in (fast, slow):
+            est.hold(y, steer, throttle)
+    assert learnt > 50 and abs(fast.mu - 1.0) > 0.1 and outside > 10  # learnt, moved, left
+
+
+def test_the_nmpc_friction_check_in_floats_takes_and_refuses_what_numpy_did():
+    import pytest
+
+    from controller.errors import StateError
+    from controller.nmpc import NmpcSettings, RtiNmpc
+
+    nmpc = RtiNmpc(NmpcSettings())
+    nmpc.set_friction(np.float64(0.7), 0.8)
+    assert nmpc.friction.tolist() == [0.7, 0.8]
+    for bad in ((0.0, 1.0), (1.0, -0.5), (np.nan, 1.0), (1.0, np.inf)):
+        with pytest.raises(StateError, match="friction must be finite and > 0"):
+            nmpc.set_friction(*bad)
+    assert nmpc.friction.tolist() == [0.7, 0.8]
+
+
+def test_the_command_integrator_in_floats_is_its_numpy_formula_bit_for_bit():
+    """np.clip(value + dt rates, lo, hi) on the 2-vector, against the floats: random rates
+    that run into both bounds, ties at the bounds and signed zeros."""
+    from controller.floats import clip
+    from controller.nmpc import NmpcSettings
+    from drift_testbed.controllers.integrator import CommandIntegrator
+
+    s = NmpcSettings()
+    lo = np.array([-s.max_steer_wheel_rad, s.min_terminal_throttle_pct])
+    hi = np.array([s.max_steer_wheel_rad, s.max_throttle_pct])
+    cmds, value = CommandIntegrator(s, 0.0, 0.0), np.array([0.0, 0.0])
+    rng = np.random.default_rng(5)
+    for k in range(3000):
+        rates = rng.normal(0.0, [5.0, 500.0]) * (k % 5 != 0)
+        if k % 97 == 0:
+            rates = -value / 0.005  # lands on zero (and sometimes on -0.0)
+        dt = 0.005
+        value = np.clip(value + dt * rates, lo, hi)
+        held_want = value.copy()
+        value = np.clip(value + dt * rates, lo, hi)
+        held = cmds.hold_mid_sample(rates, 2 * dt)
+        assert np.array(held).tobytes() == held_want.tobytes()
+        assert cmds.value.tobytes() == value.tobytes()
+    vals = [-0.0, 0.0, 1.0, -1.0, np.nan, np.inf, -np.inf, 0.5]
+    for x in vals:
+        for a in vals[:4] + vals[5:]:
+            for b in vals[:4] + vals[5:]:
+                assert np.array(clip(x, a, b)).tobytes() == np.array(np.clip(x, a, b)).tobytes()
+
+
+def test_the_logged_equilibrium_newton_lands_on_scipys_root():
+    """The drift equilibrium's Newton on buffers (the logged yaw_rate_eq_radps) against
+    scipy's root from the same guess, along a reference that moves as the supervisor's
+    ramps do: the same root, r (what is logged) to 1e-12 rad/s (measured: up to 2.2e-13),
+    delta and F_xr to 1e-11 relative (scipy's own step tolerance leaves ~1e-12)."""
+    from controller.equilibrium import EquilibriumSolver, pick_drift
+
+    solver = EquilibriumSolver()
+    eq = pick_drift(solver.solve(17.0, -0.30), -0.30)
+    z, speed, sideslip = None, 17.0, -0.30
+    rng = np.random.default_rng(2)
+    for _ in range(150):
+        z = solver.track_root(speed, sideslip, z)
+        eq = solver.track(speed, sideslip, eq)
+        want = np.array([eq.yaw_rate_radps, eq.road_wheel_angle_rad, eq.rear_force_n])
+        assert abs(z[0] - want[0]) <= 1e-12, (z, want)
+        assert np.all(np.abs(z - want) <= 1e-11 * np.maximum(np.abs(want), 1.0)), (z, want)
+        speed += rng.uniform(-0.06, 0.06)
+        sideslip += rng.uniform(-0.006, 0.006)
+    assert solver.track_root(17.0, -1.5, None) is None  # no drift equilibrium there

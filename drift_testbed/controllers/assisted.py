@@ -105,8 +105,8 @@ class AssistedDriftController(Controller):
         weight = dec.driver_weight if sup.mode is not Mode.DRIVER else 1.0
         out.steer_wheel_rad = blend(d_steer, cmds.steer_wheel_rad, weight)
         out.throttle_pct = blend(d_thr, cmds.throttle_pct, weight)
-        held = cmds.value.copy() if sup.mode is Mode.DRIVER else cmds.hold_mid_sample(
-            u, self.sample_time_s)
+        held = (cmds.steer_wheel_rad, cmds.throttle_pct) if sup.mode is Mode.DRIVER else \
+            cmds.hold_mid_sample(u, self.sample_time_s)
         held_steer = blend(driver.held_steer_wheel_rad, held[0], weight)
         out.road_wheel_angle_cmd_rad = self.vehicle.steering_ratio * held_steer
         out.throttle_cmd_pct = blend(driver.held_throttle_pct, held[1], weight)
@@ -121,15 +121,16 @@ class AssistedDriftController(Controller):
         """One RTI step while the controller has authority; fills `out`'s references,
         solver columns and plan. A state outside the model aborts (driver drives)."""
         out.speed_ref_mps, out.sideslip_ref_rad = dec.speed_ref_mps, dec.sideslip_ref_rad
-        eq = self._equilibria.get(dec.speed_ref_mps, dec.sideslip_ref_rad)
-        out.log["yaw_rate_eq_radps"] = eq.yaw_rate_radps if eq else math.nan
+        r_eq = self._equilibria.get(dec.speed_ref_mps, dec.sideslip_ref_rad)
+        out.log["yaw_rate_eq_radps"] = math.nan if r_eq is None else r_eq
         # the throttle-variation cost's anchor: the applied throttle, low-pass filtered
         self._anchor += min(1.0, self.sample_time_s / self._anchor_time_s) * (
-            self.cmds.value[1] - self._anchor)
+            self.cmds.throttle_pct - self._anchor)
         try:
             self.nmpc.set_throttle_anchor(self._anchor)
             self.nmpc.set_reference(dec.speed_ref_mps, dec.sideslip_ref_rad)
-            u, info = self.nmpc.step(np.array([*measured, *self.cmds.value]))
+            u, info = self.nmpc.step(np.array([*measured, self.cmds.steer_wheel_rad,
+                                               self.cmds.throttle_pct]))
         except StateError as exc:
             self.supervisor.abort()
             out.abort = f"controller aborted, driver has authority: {exc}"
@@ -152,28 +153,30 @@ def _plan_times(nmpc) -> np.ndarray:
 
 
 class _EquilibriumCache:
-    """The drift equilibrium of the current references, re-solved only when they move
-    (by more than 5e-3 rad or 5e-2 m/s), from the previous one (a single Newton solve).
-    It is only logged (r_eq in plots and recordings), so that resolution is plenty."""
+    """The drift equilibrium's yaw rate at the current references, re-solved only when they
+    move (by more than 5e-3 rad or 5e-2 m/s), from the previous one (a Newton solve,
+    EquilibriumSolver.track_root). It is only logged (r_eq in plots and recordings), so
+    that resolution is plenty, and so are the last digits track_root may change (~1e-13
+    rad/s against scipy's root; docs/performance.md)."""
 
     def __init__(self, solver):
         self.solver = solver
         self._key = None
-        self._eq = None
+        self._z = None  # [r, delta, F_xr] of the last equilibrium
 
-    def get(self, speed_ref: float, sideslip_ref: float):
-        """The drift equilibrium near the reference, None if there is none; a reference
-        outside the model's domain (a spinning car's beta, which the supervisor's ramps
-        start from) has none, instead of being a configuration error."""
+    def get(self, speed_ref: float, sideslip_ref: float) -> float | None:
+        """The drift equilibrium's yaw rate near the reference, None if there is none; a
+        reference outside the model's domain (a spinning car's beta, which the
+        supervisor's ramps start from) has none, instead of being a configuration error."""
         if not in_domain(speed_ref, sideslip_ref):
-            self._key = self._eq = None
+            self._key = self._z = None
             return None
         key = (speed_ref, sideslip_ref)
         if self._key is None or abs(key[0] - self._key[0]) > 5e-2 or abs(
                 key[1] - self._key[1]) > 5e-3:
-            self._eq = self.solver.track(speed_ref, sideslip_ref, self._eq)
+            self._z = self.solver.track_root(speed_ref, sideslip_ref, self._z)
             self._key = key
-        return self._eq
+        return None if self._z is None else float(self._z[0])
 
 
 SPEC = ControllerSpec(
