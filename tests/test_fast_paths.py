@@ -142,8 +142,8 @@ def test_the_mujoco_plants_float_accessors_are_its_numpy_formulas_bit_for_bit():
 
 
 class _NumpyLateralEstimator:
-    """LateralFrictionEstimator's per-sample arithmetic as it was written in numpy (main
-    before branch issue-26c), on the estimator's own state: the reference of its floats."""
+    """LateralFrictionEstimator's per-sample arithmetic as it was written in numpy (before it
+    became floats), on the estimator's own state: the reference of its floats."""
 
     def __init__(self, est):
         self.est = est
