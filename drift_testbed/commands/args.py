@@ -11,6 +11,19 @@ import tempfile
 from pathlib import Path
 
 from controller.errors import ConfigError
+from drift_testbed.sim import interrupt
+
+
+def add_command(sub, name: str, help: str, description: str):
+    """A subcommand whose --help prints `description` laid out as written (the module
+    docstring's body, docstring_body(__doc__), holds its examples)."""
+    return sub.add_parser(name, help=help, description=description,
+                          formatter_class=argparse.RawDescriptionHelpFormatter)
+
+
+def docstring_body(doc: str) -> str:
+    """A module docstring without its first paragraph (the one-line summary)."""
+    return doc.split("\n\n", 1)[1]
 
 
 class OneLineParser(argparse.ArgumentParser):
@@ -116,16 +129,27 @@ def report_lost_runs(command: str, lost: list[str]) -> bool:
     return bool(lost)
 
 
+def report_interrupted(out: Path, finished: int, planned: int, what: str) -> int:
+    """The line of a resumable study stopped by Ctrl-C or SIGTERM (what it kept, how to go
+    on), and the exit code that says it was interrupted."""
+    print(f"interrupted: {finished}/{planned} {what} finished and kept in {out}; run the "
+          "same command again to continue", file=sys.stderr)
+    return interrupt.exit_code()
+
+
 MAX_WORKERS = 256  # local processes; more than cores only queue
 
 
-def add_workers_arguments(parser) -> None:
+def add_workers_arguments(parser, default: int | None = None, scheduler: bool = True) -> None:
     """--workers N | --scheduler ADDRESS, as every command that runs many runs takes them
-    (check_workers refuses both at once)."""
-    parser.add_argument("--workers", type=integer(1, MAX_WORKERS), default=None, metavar="N",
-                        help="local worker processes (default: all cores)")
-    parser.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
-                        help="run on this Dask distributed scheduler instead of local workers")
+    (check_workers refuses both at once); default None is all cores."""
+    parser.add_argument("--workers", type=integer(1, MAX_WORKERS), default=default, metavar="N",
+                        help="local worker processes (default: all cores)" if default is None
+                        else f"local worker processes (default {default})")
+    if scheduler:
+        parser.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
+                            help="run on this Dask distributed scheduler instead of local "
+                                 "workers")
 
 
 def check_workers(args) -> None:
@@ -144,3 +168,27 @@ def name_list(text: str | None, default: list[str], option: str) -> list[str]:
     if twice:
         raise ConfigError(f"{option}: {', '.join(twice)} given more than once")
     return items
+
+
+SET_HELP = "override a scenario field for every run (repeatable)"
+PLANT_HELP = "run on another registered plant (as `run --plant`)"
+
+
+def add_scenario_arguments(parser, command: str, set_help: str = SET_HELP,
+                           plant_help: str = PLANT_HELP) -> None:
+    """--out DIR (default runs/<command>-<scenario>, see scenario_output_folder), --set and
+    --plant, as the commands that run a scenario take them."""
+    parser.add_argument("--out", type=path, default=None,
+                        help=f"output folder (default: runs/{command}-<scenario>)")
+    parser.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                        help=set_help)
+    parser.add_argument("--plant", default=None, metavar="NAME", help=plant_help)
+
+
+def scenario_output_folder(args, command: str, name: str) -> Path:
+    """--out, or runs/<command>-<name> (add_scenario_arguments' default), checked."""
+    return output_folder(args.out or Path("runs") / f"{command}-{name}")
+
+
+def add_quiet_argument(parser) -> None:
+    parser.add_argument("--quiet", action="store_true", help="no progress on stderr")

@@ -8,14 +8,11 @@ gamepad mapping and the script format: docs/drive.md.
 
 from __future__ import annotations
 
-import argparse
 import sys
-from pathlib import Path
 
 from controller.errors import ConfigError
 from drift_testbed import scenario as scenario_mod
-from drift_testbed.commands.args import integer, number, output_folder
-from drift_testbed.commands.args import path as args_path
+from drift_testbed.commands import args as options
 from drift_testbed.drivers.gamepad import GamepadInput, GamepadSettings
 from drift_testbed.drivers.live import PacingSettings
 from drift_testbed.events import Termination
@@ -29,11 +26,10 @@ from drift_testbed.viz.rerun.observer import make_observer
 
 
 def register(sub) -> None:
-    p = sub.add_parser(
-        "drive", help="drive it yourself in real time (viewer + keyboard/gamepad, or a "
+    p = options.add_command(
+        sub, "drive", "drive it yourself in real time (viewer + keyboard/gamepad, or a "
                       "script); the drive is saved as a scenario",
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-        description=__doc__.split("\n\n", 1)[1])
+        options.docstring_body(__doc__))
     p.add_argument("scenario", metavar="SCENARIO", nargs="?", default="paper-drift",
                    help="base scenario: plant, controller, settings and start (default "
                         "paper-drift; its driver tables are not used)")
@@ -41,37 +37,34 @@ def register(sub) -> None:
                    help="where the wheel and pedal come from (default keyboard)")
     p.add_argument("--headless", action="store_true",
                    help="no viewer window (script or gamepad input)")
-    p.add_argument("--duration", type=number(0.0, MAX_DURATION_S, "s", low_open=True),
+    p.add_argument("--duration", type=options.number(0.0, MAX_DURATION_S, "s", low_open=True),
                    default=None, metavar="S",
                    help="simulated seconds (default: a script's end; live input: 600 s or "
                         "until the window is closed)")
-    p.add_argument("--realtime-factor", type=number(0.0, 100.0, "x"), default=1.0,
+    p.add_argument("--realtime-factor", type=options.number(0.0, 100.0, "x"), default=1.0,
                    metavar="F", help="simulated seconds per wall-clock second (default 1; "
                                      "0: unpaced, as fast as it runs)")
     p.add_argument("--priority", choices=("realtime", "normal"), default="realtime",
                    help="realtime (default): the loop thread asks for SCHED_FIFO while paced, "
                         "and runs normally where that is refused")
-    p.add_argument("--out", type=args_path, default=None,
-                   help="output folder (default: runs/drive-<scenario>)")
-    p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
-                   help="override a base-scenario field (repeatable)")
-    p.add_argument("--plant", default=None, metavar="NAME",
-                   help="drive another registered plant (drift-testbed list --plants)")
+    options.add_scenario_arguments(
+        p, "drive", set_help="override a base-scenario field (repeatable)",
+        plant_help="drive another registered plant (drift-testbed list --plants)")
     p.add_argument("--controller", default=None, metavar="NAME",
                    help="another registered controller (e.g. driver: no assistance)")
-    p.add_argument("--sync-every", type=integer(1, 100), default=2, metavar="N",
+    p.add_argument("--sync-every", type=options.integer(1, 100), default=2, metavar="N",
                    help="viewer frame every N controller samples (default 2: 50 frames/s)")
     p.add_argument("--spawn", action="store_true", help="also stream to a new Rerun viewer")
     p.add_argument("--connect", default=None, metavar="URL",
                    help="also stream to a running Rerun viewer")
-    p.add_argument("--gamepad-index", type=integer(0, 15), default=0, metavar="N")
-    p.add_argument("--gamepad-steer-axis", type=integer(0, 31), default=0, metavar="N",
+    p.add_argument("--gamepad-index", type=options.integer(0, 15), default=0, metavar="N")
+    p.add_argument("--gamepad-steer-axis", type=options.integer(0, 31), default=0, metavar="N",
                    help="axis for the wheel (default 0, left stick x)")
-    p.add_argument("--gamepad-throttle-axis", type=integer(0, 31), default=5, metavar="N",
+    p.add_argument("--gamepad-throttle-axis", type=options.integer(0, 31), default=5, metavar="N",
                    help="axis for the pedal, a trigger from -1 to 1 (default 5, right "
                         "trigger)")
     p.add_argument("--no-plots", action="store_true", help="skip the run's figures")
-    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    options.add_quiet_argument(p)
     p.set_defaults(func=main)
 
 
@@ -87,7 +80,7 @@ def main(args) -> int:
         print(f"drift-testbed drive: note: {note}", file=sys.stderr)
     name = data.get("name") if isinstance(data.get("name"), str) else "scenario"
     scenario_mod.check_name(name)  # it names the default folder: a name, never a path
-    out = output_folder(args.out or Path("runs") / f"drive-{name}")
+    out = options.scenario_output_folder(args, "drive", name)
     source = None
     if spec.kind == "gamepad":
         source = GamepadInput(GamepadSettings(index=args.gamepad_index,

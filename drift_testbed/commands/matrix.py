@@ -6,8 +6,7 @@ from __future__ import annotations
 
 import sys
 
-from drift_testbed.commands.args import integer, name_list, output_folder
-from drift_testbed.commands.args import path as args_path
+from drift_testbed.commands import args as options
 from drift_testbed.experiments.matrix import DEFAULT_SCENARIOS, markdown_table, run_matrix
 from drift_testbed.plants import plant_names
 from drift_testbed.progress import Progress
@@ -23,19 +22,18 @@ def register(sub) -> None:
     p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
                    help="override for every run (controller settings, not [plant] fields "
                         "that only some plants have)")
-    p.add_argument("--workers", type=integer(1, 256), default=2, metavar="N",
-                   help="local worker processes (default 2)")
-    p.add_argument("--out", type=args_path, required=True, help="output folder")
+    options.add_workers_arguments(p, default=2, scheduler=False)
+    p.add_argument("--out", type=options.path, required=True, help="output folder")
     p.add_argument("--plots", action="store_true",
                    help="also draw each cell's run figures (time history, phase planes)")
-    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    options.add_quiet_argument(p)
     p.set_defaults(func=main)
 
 
 def main(args) -> int:
-    scenarios = name_list(args.scenarios, list(DEFAULT_SCENARIOS), "--scenarios")
-    plants = name_list(args.plants, plant_names(), "--plants")
-    out = output_folder(args.out)
+    scenarios = options.name_list(args.scenarios, list(DEFAULT_SCENARIOS), "--scenarios")
+    plants = options.name_list(args.plants, plant_names(), "--plants")
+    out = options.output_folder(args.out)
     progress = Progress("matrix", enabled=not args.quiet, step=0.05)
     cells = run_matrix(scenarios, plants, out, overrides=args.set, workers=args.workers,
                        plots=args.plots, progress=progress)

@@ -12,53 +12,37 @@ command again resumes; docs/population.md defines success and every distribution
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import sys
-from pathlib import Path
 
 from controller.errors import ConfigError
 from drift_testbed import scenario as scenario_mod
-from drift_testbed.commands.args import (
-    add_workers_arguments,
-    check_workers,
-    integer,
-    output_folder,
-    report_lost_runs,
-)
-from drift_testbed.commands.args import path as args_path
+from drift_testbed.commands import args as options
 from drift_testbed.config import build, parse_override
 from drift_testbed.drivers.population import DriverModel
 from drift_testbed.experiments.population import MAX_DRIVERS, run_population
 from drift_testbed.progress import Progress
 from drift_testbed.scenario import MAX_SEED
-from drift_testbed.sim import interrupt
 
 
 def register(sub) -> None:
-    p = sub.add_parser(
-        "population", help="a population of simulated drivers, assisted and unassisted: "
+    p = options.add_command(
+        sub, "population", "a population of simulated drivers, assisted and unassisted: "
                            "success rates with confidence intervals",
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-        description=__doc__.split("\n\n", 1)[1])
+        options.docstring_body(__doc__))
     p.add_argument("scenario", metavar="SCENARIO",
                    help="built-in name or .toml path (kind drift, with its driver timeline)")
-    p.add_argument("--drivers", type=integer(1, MAX_DRIVERS), default=100, metavar="N",
+    p.add_argument("--drivers", type=options.integer(1, MAX_DRIVERS), default=100, metavar="N",
                    help=f"number of simulated drivers (default 100, at most {MAX_DRIVERS})")
-    p.add_argument("--seed", type=integer(0, MAX_SEED), default=0, metavar="S",
+    p.add_argument("--seed", type=options.integer(0, MAX_SEED), default=0, metavar="S",
                    help="population seed (default 0): driver i draws from (S, i)")
-    p.add_argument("--out", type=args_path, default=None,
-                   help="output folder (default: runs/population-<scenario>)")
-    p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
-                   help="override a scenario field for every run (repeatable)")
-    p.add_argument("--plant", default=None, metavar="NAME",
-                   help="run on another registered plant (as `run --plant`)")
+    options.add_scenario_arguments(p, "population")
     p.add_argument("--driver-model", action="append", default=[], metavar="FIELD=VALUE",
                    help="change one distribution of the driver model, e.g. "
                         "wrong_way_probability=0.3 (repeatable; docs/population.md)")
-    add_workers_arguments(p)
+    options.add_workers_arguments(p)
     p.add_argument("--no-plots", action="store_true", help="skip the population's figures")
-    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    options.add_quiet_argument(p)
     p.set_defaults(func=main)
 
 
@@ -77,10 +61,10 @@ def driver_model(assignments: list[str]):
 
 
 def main(args) -> int:
-    check_workers(args)
+    options.check_workers(args)
     model = driver_model(args.driver_model)
     path = scenario_mod.resolve(args.scenario)
-    out = output_folder(args.out or Path("runs") / f"population-{path.stem}")
+    out = options.scenario_output_folder(args, "population", path.stem)
     progress = Progress(f"population {path.stem}", enabled=not args.quiet, step=0.02)
     res = run_population(path, out, drivers=args.drivers, seed=args.seed, model=model,
                          base_overrides=args.set, plant=args.plant, workers=args.workers,
@@ -88,9 +72,8 @@ def main(args) -> int:
                          progress=progress)
     s = res.summary
     if res.interrupted:
-        print(f"interrupted: {s['drivers_finished']}/{s['drivers_planned']} drivers finished "
-              f"and kept in {out}; run the same command again to continue", file=sys.stderr)
-        return interrupt.exit_code()
+        return options.report_interrupted(out, s["drivers_finished"], s["drivers_planned"],
+                                          "drivers")
     progress.done()
     damaged = f", {len(res.rerun_damaged)} rerun: damaged" if res.rerun_damaged else ""
     print(f"{s['drivers_finished']}/{s['drivers_planned']} drivers ({res.reused} runs "
@@ -104,7 +87,7 @@ def main(args) -> int:
             print(f"      {count:4d} x {reason}")
     plots = "" if args.no_plots else " plots and"
     print(f"wrote {out}/summary.json, results.csv, drivers.csv,{plots} runs/<id>/")
-    if report_lost_runs("population", res.lost):
+    if options.report_lost_runs("population", res.lost):
         return 1
     if res.rows and s["errored_runs"] == 2 * len(res.rows):
         print("drift-testbed population: every run errored (see runs/<id>/run.json)",

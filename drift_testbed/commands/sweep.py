@@ -9,52 +9,36 @@ See drift_testbed.sweep for the success definition and docs/robustness.md.
 
 from __future__ import annotations
 
-import argparse
 import sys
-from pathlib import Path
 
 from controller.errors import ConfigError
 from drift_testbed import scenario as scenario_mod
-from drift_testbed.commands.args import (
-    add_workers_arguments,
-    check_workers,
-    integer,
-    output_folder,
-    report_lost_runs,
-)
-from drift_testbed.commands.args import path as args_path
+from drift_testbed.commands import args as options
 from drift_testbed.plants import perturbations
 from drift_testbed.progress import Progress
 from drift_testbed.scenario import MAX_SEED
-from drift_testbed.sim import interrupt
 from drift_testbed.sweep import parse_vary, run_sweep
 from drift_testbed.sweep.plan import MAX_RUNS
 
 
 def register(sub) -> None:
     names = ", ".join(perturbations.PERTURBATIONS)
-    p = sub.add_parser(
-        "sweep", help="robustness sweep: many runs with perturbed plants (grid or Monte-Carlo)",
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-        description=__doc__.split("\n\n", 1)[1].rsplit("\n\n", 1)[0]
+    p = options.add_command(
+        sub, "sweep", "robustness sweep: many runs with perturbed plants (grid or Monte-Carlo)",
+        options.docstring_body(__doc__).rsplit("\n\n", 1)[0]
         + f"\n\nperturbation names: {names}\n(or any dotted scenario key, e.g. "
         "plant.friction_scale, nmpc.horizon_steps)")
     p.add_argument("scenario", metavar="SCENARIO", help="built-in name or .toml path (kind drift)")
     p.add_argument("--vary", action="append", default=[], metavar="KEY=VALUES",
                    help="start:stop:count, v1,v2,..., lo..hi (Monte-Carlo), a bare "
                         "perturbation name (its default range) or 'all' (repeatable)")
-    p.add_argument("--samples", type=integer(1, MAX_RUNS), default=None, metavar="N",
+    p.add_argument("--samples", type=options.integer(1, MAX_RUNS), default=None, metavar="N",
                    help="Monte-Carlo: N seeded draws instead of a grid")
-    p.add_argument("--seed", type=integer(0, MAX_SEED), default=None, metavar="S",
+    p.add_argument("--seed", type=options.integer(0, MAX_SEED), default=None, metavar="S",
                    help="Monte-Carlo base seed (default 0); grid: the seed of every run "
                         "(default: the scenario's)")
-    p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
-                   help="override a scenario field for every run (repeatable)")
-    p.add_argument("--plant", default=None, metavar="NAME",
-                   help="run the scenario on another registered plant (as `run --plant`)")
-    p.add_argument("--out", type=args_path, default=None,
-                   help="output folder (default: runs/sweep-<scenario>)")
-    add_workers_arguments(p)
+    options.add_scenario_arguments(p, "sweep")
+    options.add_workers_arguments(p)
     # each run's figures cost about as much as a short run (docs/performance.md): on request
     plots = p.add_mutually_exclusive_group()
     plots.add_argument("--plots", action="store_true",
@@ -68,17 +52,17 @@ def register(sub) -> None:
                         "mismatch or structural (summary.json 'attribution')")
     p.add_argument("--record-failures", action="store_true",
                    help="write a Rerun recording (failure.rrd) for each failed run")
-    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    options.add_quiet_argument(p)
     p.set_defaults(func=main)
 
 
 def main(args) -> int:
-    check_workers(args)
+    options.check_workers(args)
     if not args.vary:
         raise ConfigError("give at least one --vary KEY=VALUES")
     path = scenario_mod.resolve(args.scenario)
     varies = [parse_vary(v) for v in args.vary]
-    out = output_folder(args.out or Path("runs") / f"sweep-{path.stem}")
+    out = options.scenario_output_folder(args, "sweep", path.stem)
     progress = Progress(f"sweep {path.stem}", enabled=not args.quiet, step=0.02)
     res = run_sweep(path, varies, out, base_overrides=args.set, samples=args.samples,
                     seed=args.seed, workers=args.workers, scheduler=args.scheduler,
@@ -86,9 +70,7 @@ def main(args) -> int:
                     plant=args.plant, oracle=args.oracle, progress=progress)
     s = res.summary
     if res.interrupted:
-        print(f"interrupted: {s['runs_finished']}/{s['runs_planned']} runs finished and kept "
-              f"in {out}; run the same command again to continue", file=sys.stderr)
-        return interrupt.exit_code()
+        return options.report_interrupted(out, s["runs_finished"], s["runs_planned"], "runs")
     progress.done()
     rate = s["success_rate"]
     damaged = f", {len(res.rerun_damaged)} rerun: damaged" if res.rerun_damaged else ""
@@ -103,7 +85,7 @@ def main(args) -> int:
               f"{a['structural']} structural (the oracle fails too), "
               f"{a['unattributed']} without a model counterpart")
     print(f"wrote {out}/results.csv, summary.json, plots and runs/<id>/")
-    if report_lost_runs("sweep", res.lost):
+    if options.report_lost_runs("sweep", res.lost):
         return 1
     errored = [r for r in res.rows if r.get("error")]
     if res.rows and len(errored) == len(res.rows):
