@@ -18,8 +18,9 @@ import sys
 
 import numpy as np
 
+from drift_testbed.characterise import double_track as ch
+from drift_testbed.characterise import manoeuvres, tyres
 from drift_testbed.plants.double_track import DoubleTrackPlant, DoubleTrackPlantParams
-from drift_testbed.plants.double_track import characterise as ch
 from drift_testbed.plants.timing import plant_real_time_factor
 
 
@@ -39,10 +40,16 @@ def _round(value):
     return value
 
 
-def _summary(obj) -> dict:
-    """A result dataclass without its sample lists."""
-    return {k: _round(float(v) if isinstance(v, np.floating) else v)
-            for k, v in dataclasses.asdict(obj).items() if not isinstance(v, list | dict)}
+def _summary(obj, prefix: str = "") -> dict:
+    """A result dataclass without its sample lists (and traces)."""
+    return {prefix + f.name: _round(float(v) if isinstance(v, np.floating) else v)
+            for f in dataclasses.fields(obj)
+            if isinstance(v := getattr(obj, f.name), float | int | bool | str | None)}
+
+
+def _with_rear(result: tuple) -> dict:
+    """A (manoeuvre result, ch.RearAxle) pair as one flat summary."""
+    return {**_summary(result[0]), **_summary(result[1], "rear_")}
 
 
 def characterise(params: DoubleTrackPlantParams) -> tuple[dict, dict]:
@@ -54,21 +61,24 @@ def characterise(params: DoubleTrackPlantParams) -> tuple[dict, dict]:
     out: dict = {"tyre_law": {a: _summary(c) for a, c in ch.tyre_curve(plant()).items()}}
     sweeps = {}
     for v in (10.0, 20.0, 25.0):
-        s = ch.tyre_sweep(plant(), v, max_steer_rad=0.5 if v < 15 else 0.3)
+        s = tyres.lateral_sweep(plant(), v, wheelbase_m=plant().car.wheelbase_m)
         sweeps[v] = s
         out[f"ramp_steer_{v:.0f}mps"] = {"front": _summary(s.front), "rear": _summary(s.rear)}
     out["traction_sweep_10mps"] = _summary(ch.traction_sweep(plant()))
     for throttle in (100.0, 85.0):
-        out[f"launch_{throttle:.0f}pct"] = _summary(ch.launch(plant(), 10.0, throttle))
+        out[f"launch_{throttle:.0f}pct"] = _with_rear(ch.launch(plant(), 10.0, throttle))
     # the pedal squeezed to 100 % in 1 s instead of stamped on
-    out["launch_ramp_100pctps"] = _summary(ch.launch(plant(), 10.0, 100.0, ramp_pctps=100.0))
-    out["max_lateral_accel_20mps"] = _summary(ch.max_lateral_accel(plant(), 20.0))
-    out["max_lateral_accel_10mps"] = _summary(ch.max_lateral_accel(plant(), 10.0,
-                                                                   max_steer_rad=0.5))
-    spin = ch.power_oversteer(plant(), hold_s=1.5, spin_threshold_rad=1.2)
-    sweeps["spin"] = spin
-    out["power_oversteer_15mps"] = _summary(ch.power_oversteer(plant()))
-    out["same_turn_no_throttle"] = _summary(ch.power_oversteer(plant(), throttle_pct=0.0))
+    out["launch_ramp_100pctps"] = _with_rear(ch.launch(plant(), 10.0, 100.0, ramp_pctps=100.0))
+    car = plant().car
+    mu_g = min(car.mu_front, car.mu_rear) * car.gravity
+    for v, top in ((20.0, 0.2), (10.0, 0.5)):
+        out[f"max_lateral_accel_{v:.0f}mps"] = {
+            **_summary(manoeuvres.max_lateral_accel(plant(), v, max_steer_rad=top)),
+            "mu_g_mps2": _round(mu_g)}
+    # past |beta| 1.2 rad for the plot's combined-slip points
+    sweeps["spin"] = ch.power_oversteer(plant(), hold_s=1.5, spin_threshold_rad=0.6)[1].trace
+    out["power_oversteer_15mps"] = _with_rear(ch.power_oversteer(plant()))
+    out["same_turn_no_throttle"] = _with_rear(ch.power_oversteer(plant(), throttle_pct=0.0))
     plant_real_time_factor("double-track", 1.0, params)  # warm-up
     out["plant_real_time_factor"] = round(plant_real_time_factor("double-track", 20.0, params), 1)
     return out, sweeps
@@ -89,7 +99,7 @@ def _plot(path: str, params: DoubleTrackPlantParams, sweeps: dict) -> None:
         for v, s in sweeps.items():
             if v == "spin":
                 if axle == "rear":
-                    ax.plot(s.rear_slip_angle_rad, np.array(s.rear_lateral_force_n) / 1e3,
+                    ax.plot(s.slip_angle_rad, np.array(s.lateral_force_n) / 1e3,
                             "x", ms=4, label="power oversteer 15 m/s (combined slip)")
                 continue
             a = getattr(s, axle)

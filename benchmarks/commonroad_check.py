@@ -15,9 +15,10 @@ docs/plants/commonroad.md:
   |beta| > 0.5 rad, for the chosen settings and for the stock CoG height / tyre;
 - real-time factor of the plant alone (1 kHz, the MuJoCo benchmark's inputs).
 
-The manoeuvres use only the Plant API and wheel_data() (plus the plant's motor map
-for the speed-hold feed-forward), so the numbers describe the plant alone. The
-definitions follow drift_testbed/plants/mujoco/characterise.py where both exist.
+The launch, the tyre sweeps, the cornering limit and power oversteer are the
+manoeuvres of `drift-testbed plant-check` (drift_testbed/characterise/manoeuvres.py and
+tyres.py: Plant API and wheel_data() only), so the numbers describe the plant alone
+and compare with every other plant's.
 """
 
 from __future__ import annotations
@@ -31,6 +32,8 @@ import sys
 import numpy as np
 from vehiclemodels.utils import tire_model
 
+from controller.errors import StateError
+from drift_testbed.characterise import manoeuvres, tyres
 from drift_testbed.plants.api import PlanarState
 from drift_testbed.plants.commonroad import (
     CommonRoadPlant,
@@ -39,40 +42,19 @@ from drift_testbed.plants.commonroad import (
 )
 from drift_testbed.plants.timing import plant_real_time_factor
 
-KMH_100_MPS = 100.0 / 3.6
 SPIN_RAD = 0.5
-
-
-def _speed_hold(plant, v_ref: float) -> float:
-    """Throttle that holds the speed: drag feed-forward + P on the speed error."""
-    v = plant.speed_mps()
-    par = plant.params
-    drag = 0.5 * par.air_density_kgpm3 * par.drag_area_m2 * v * v
-    ff = plant.motor.throttle_for_force(drag, max(v, 1.0))
-    return float(np.clip(ff + 40.0 * (v_ref - v), -100.0, 100.0))
 
 
 # --- launch and the rear side force ------------------------------------------------
 def launch(plant, duration_s: float = 15.0) -> dict:
-    """Full throttle from rest, steering straight."""
-    plant.reset(PlanarState(speed_mps=0.0))
-    plant.apply(0.0, 100.0)
-    t100 = math.nan
-    at100 = {}
-    kappa_peak, fx_over_fz_peak = 0.0, 0.0
-    for _ in range(int(round(duration_s / 0.01))):
-        plant.step(10)
-        w = plant.wheel_data()
-        kappa_peak = max(kappa_peak, float(w.slip_ratio[1]))
-        fx_over_fz_peak = max(fx_over_fz_peak,
-                              float(w.longitudinal_force_n[1] / w.normal_load_n[1]))
-        if math.isnan(t100) and plant.speed_mps() >= KMH_100_MPS:
-            t100 = plant.time_s
-            at100 = {"heading_change_rad": plant.heading_rad(),
-                     "lateral_drift_m": float(plant.position_m()[1])}
-    return {"zero_to_100_kmh_s": t100, **at100,
-            "speed_at_end_mps": plant.speed_mps(), "duration_s": plant.time_s,
-            "peak_rear_slip_ratio": kappa_peak, "peak_rear_fx_over_fz": fx_over_fz_peak}
+    """Full throttle from rest, steering straight (manoeuvres.launch over the whole
+    duration), with the rear axle's peak slip ratio and F_x / F_z."""
+    rear = manoeuvres.AxleTrace("rear")
+    result = manoeuvres.launch(plant, duration_s, stop_at_100=False, observe=rear)
+    fx_over_fz = np.array(rear.longitudinal_force_n) / np.array(rear.normal_load_n)
+    return {**dataclasses.asdict(result), "speed_at_end_mps": plant.speed_mps(),
+            "peak_rear_slip_ratio": max(rear.slip_ratio),
+            "peak_rear_fx_over_fz": float(fx_over_fz.max())}
 
 
 def straight_side_force(plant, speed_mps: float = 10.0, duration_s: float = 2.0) -> dict:
@@ -123,41 +105,26 @@ def tyre_function_side_force(params: CommonRoadPlantParams, load_n: float) -> di
 
 
 # --- tyre sweeps ---------------------------------------------------------------------
-def _fit(alpha: np.ndarray, force: np.ndarray) -> dict:
-    peak_i = int(np.argmax(force))
-    peak = float(force[peak_i])
-    lin = (alpha > 0) & (force > 0) & (force <= 0.5 * peak)
-    small = (alpha > 0) & (alpha <= 0.02)
-    def slope(mask):
-        return float(np.sum(alpha[mask] * force[mask]) / np.sum(alpha[mask] ** 2)) \
-            if mask.any() else math.nan
-    return {"cornering_stiffness_npr": slope(lin),
-            "cornering_stiffness_small_angle_npr": slope(small),
-            "peak_force_reached_n": peak, "slip_angle_at_peak_rad": float(alpha[peak_i]),
-            "max_slip_angle_rad": float(alpha.max())}
-
-
 def tyre_sweep(plant, speed_mps: float, steer_rate_radps: float,
                max_steer_rad: float) -> dict:
-    """Axle F_y against slip angle from a slow ramp steer at constant speed (0.1 s
-    averages of wheel_data); ends at max_steer_rad or when |beta| > 0.5 rad."""
-    plant.reset(PlanarState(speed_mps=speed_mps))
-    rows = []
-    for _ in range(int(round(max_steer_rad / steer_rate_radps / 0.1))):
-        acc = np.zeros(6)
-        for _ in range(10):
-            plant.apply(steer_rate_radps * plant.time_s, _speed_hold(plant, speed_mps))
-            plant.step(10)
-            w = plant.wheel_data()
-            acc += [*w.slip_angle_rad, *w.lateral_force_n, *w.normal_load_n]
-        rows.append(acc / 10.0)
-        if abs(plant.sideslip_rad()) > SPIN_RAD:
-            break
-    rows = np.array(rows)
+    """tyres.lateral_sweep (plant-check's ramp steer) at this rate and range, with the
+    slope through the origin for alpha <= 0.02 rad as well."""
+    sweep = tyres.lateral_sweep(plant, speed_mps, max_steer_rad=max_steer_rad,
+                                steer_rate_radps=steer_rate_radps)
     out = {"speed_mps": speed_mps, "ended_at_steer_rad": steer_rate_radps * plant.time_s}
-    for k, axle in enumerate(("front", "rear")):
-        out[axle] = {**_fit(rows[:, k], rows[:, 2 + k]),
-                     "normal_load_at_start_n": float(rows[0, 4 + k])}
+    for axle in ("front", "rear"):
+        c = getattr(sweep, axle)
+        alpha, force = np.array(c.slip_angle_rad), np.array(c.lateral_force_n)
+        small = (alpha > 0) & (alpha <= 0.02)
+        out[axle] = {"cornering_stiffness_npr": c.cornering_stiffness_npr,
+                     "cornering_stiffness_small_angle_npr": float(
+                         np.sum(alpha[small] * force[small]) / np.sum(alpha[small] ** 2))
+                     if small.any() else math.nan,
+                     "peak_force_reached_n": c.peak_force_n,
+                     "slip_angle_at_peak_rad": c.peak_slip_angle_rad,
+                     "reached_peak": c.reached_peak,
+                     "max_slip_angle_rad": float(alpha.max()),
+                     "normal_load_at_start_n": c.static_load_n}
     return out
 
 
@@ -184,53 +151,23 @@ def pure_tyre_curves(plant) -> dict:
 
 
 # --- cornering limit and power oversteer ----------------------------------------------
-def max_lateral_accel(plant, speed_mps: float = 20.0, steer_rate_radps: float = 0.01,
-                      max_steer_rad: float = 0.12) -> dict:
-    """Ramp steer at constant speed; the best 0.2 s average of V r before |beta| > 0.3."""
-    plant.reset(PlanarState(speed_mps=speed_mps))
-    window, best, steer_best = [], 0.0, 0.0
-    for _ in range(int(round(max_steer_rad / steer_rate_radps / 0.01))):
-        delta = steer_rate_radps * plant.time_s
-        plant.apply(delta, _speed_hold(plant, speed_mps))
-        plant.step(10)
-        window = (window + [plant.speed_mps() * plant.yaw_rate_radps()])[-20:]
-        if np.mean(window) > best:
-            best, steer_best = float(np.mean(window)), delta
-        if abs(plant.sideslip_rad()) > 0.3:
-            break
-    return {"speed_mps": speed_mps, "max_lateral_accel_mps2": best,
-            "steer_at_max_rad": steer_best}
+def max_lateral_accel(plant) -> dict:
+    """manoeuvres.max_lateral_accel: ramp steer at 20 m/s, 0.01 rad/s to 0.12 rad."""
+    return dataclasses.asdict(manoeuvres.max_lateral_accel(plant))
 
 
-def power_oversteer(plant, speed_mps: float = 15.0, steer_rad: float = 0.09,
-                    throttle_pct: float = 100.0, settle_s: float = 3.0,
-                    hold_s: float = 3.0) -> dict:
-    """Steady turn at speed_mps (speed held), then the throttle step with the wheel held
-    (drift_testbed.plants.mujoco.characterise.power_oversteer's manoeuvre)."""
-    plant.reset(PlanarState(speed_mps=speed_mps))
-    for _ in range(int(round(settle_s / 0.01))):
-        plant.apply(steer_rad, _speed_hold(plant, speed_mps))
-        try:
-            plant.step(10)
-        except Exception as exc:  # the turn itself is beyond the limit
-            return {"steer_rad": steer_rad, "lateral_accel_before_mps2": math.nan,
-                    "max_abs_sideslip_rad": math.nan, "spun": None, "time_to_spin_s": math.nan,
-                    "plant_stopped": f"before the throttle step: {exc}"}
-    ay = plant.speed_mps() * plant.yaw_rate_radps()
-    t0 = plant.time_s
-    beta_max, t_spin, stopped = 0.0, math.nan, None
-    plant.apply(steer_rad, throttle_pct)
+def power_oversteer(plant, steer_rad: float = 0.09, throttle_pct: float = 100.0) -> dict:
+    """manoeuvres.power_oversteer at 15 m/s: steady turn, then the throttle step with the
+    wheel held; time to |beta| > SPIN_RAD."""
     try:
-        for _ in range(int(round(hold_s / 0.01))):
-            plant.step(10)
-            beta_max = max(beta_max, abs(plant.sideslip_rad()))
-            if math.isnan(t_spin) and beta_max > SPIN_RAD:
-                t_spin = plant.time_s - t0
-    except Exception as exc:  # the plant stops at |beta| = pi/2: the car has spun
-        stopped = str(exc)
-    return {"steer_rad": steer_rad, "lateral_accel_before_mps2": ay,
-            "max_abs_sideslip_rad": beta_max, "spun": beta_max > SPIN_RAD,
-            "time_to_spin_s": t_spin, "plant_stopped": stopped}
+        r = manoeuvres.power_oversteer(plant, steer_rad=steer_rad, throttle_pct=throttle_pct,
+                                       spin_threshold_rad=SPIN_RAD,
+                                       mu=tyres.plant_mu(plant, "rear"))
+    except StateError as exc:  # the plant stops at |beta| = pi/2 (or the turn is too much)
+        return {"steer_rad": steer_rad, "lateral_accel_before_mps2": math.nan,
+                "max_abs_sideslip_rad": math.nan, "spun": None, "time_to_spin_s": math.nan,
+                "plant_stopped": str(exc)}
+    return {"steer_rad": steer_rad, **dataclasses.asdict(r), "plant_stopped": None}
 
 
 def power_oversteer_choices(base: CommonRoadPlantParams,

@@ -12,10 +12,11 @@ import pytest
 from controller.errors import ConfigError, StateError
 from controller.vehicle import MotorParams, VehicleParams
 from drift_testbed import cli
+from drift_testbed.characterise import double_track as ch
+from drift_testbed.characterise import manoeuvres, tyres
 from drift_testbed.plants import get_plant_spec, make_plant, plant_names
 from drift_testbed.plants.api import PlanarState
 from drift_testbed.plants.double_track import DoubleTrackPlant, DoubleTrackPlantParams, model
-from drift_testbed.plants.double_track import characterise as ch
 
 TABLE_I = VehicleParams()
 G = TABLE_I.gravity_mps2
@@ -199,12 +200,17 @@ def test_combined_force_never_exceeds_mu_fz(plant):
 
 
 def test_axle_cornering_stiffness_and_front_peak_from_a_ramp_steer(plant):
-    sweep = ch.tyre_sweep(plant, speed_mps=20.0)
+    sweep = tyres.lateral_sweep(plant, 20.0, wheelbase_m=plant.car.wheelbase_m)
     assert sweep.front.cornering_stiffness_npr == pytest.approx(132e3, rel=0.10)
     assert sweep.rear.cornering_stiffness_npr == pytest.approx(158e3, rel=0.10)
-    # the car understeers: the front axle passes its peak, near the tyre law's
+    # the car understeers: the front axle passes its peak, near the tyre law's (peak as
+    # tyres.py defines it: where the plateau within 1 % of the maximum starts; measured
+    # 0.118 rad against the law's 0.120 at 20 m/s)
     assert sweep.front.reached_peak
-    assert sweep.front.peak_slip_angle_rad == pytest.approx(FRONT_PEAK_SLIP_RAD, abs=0.02)
+    alpha = np.linspace(0.0, 0.4, 4001)
+    law = ch.pure_lateral_force(plant, "front", alpha)
+    plateau_start = alpha[np.flatnonzero(law >= tyres.PLATEAU * law.max())[0]]
+    assert sweep.front.peak_slip_angle_rad == pytest.approx(plateau_start, abs=0.02)
 
 
 def test_linear_range_matches_the_single_track_yaw_gain_of_table_i():
@@ -217,9 +223,10 @@ def test_linear_range_matches_the_single_track_yaw_gain_of_table_i():
                                       - vp.cog_to_front_axle_m / vp.rear_cornering_stiffness_npr)
     p = DoubleTrackPlant()
     p.reset(PlanarState(speed_mps=20.0))
+    hold = manoeuvres.SpeedHold(20.0)
     for _ in range(500):
-        p.apply(0.01, ch._speed_hold(p, 20.0))
-        p.step(10)
+        p.apply(0.01, hold(p, manoeuvres.sample_time(p)))
+        p.step(manoeuvres.SAMPLE_STEPS)
     assert p.yaw_rate_radps() == pytest.approx(20.0 * 0.01 / (length + gradient * 400.0),
                                                rel=0.02)
 
@@ -242,25 +249,26 @@ def test_half_and_one_millisecond_steps_agree_on_a_spin():
 
 # --- characterisation -------------------------------------------------------------------------
 def test_straight_launch_does_not_yaw(plant):
-    result = ch.launch(plant, duration_s=8.0)
+    result, rear = ch.launch(plant, duration_s=8.0)
     assert 5.0 < result.zero_to_100_kmh_s < 8.0
     assert result.lateral_drift_m < 1e-9 and result.heading_change_rad < 1e-9
     assert result.max_abs_yaw_rate_radps < 1e-9
-    assert result.max_rear_slip_ratio > 1.0  # full throttle from rest spins the rear wheels
+    assert rear.max_slip_ratio > 1.0  # full throttle from rest spins the rear wheels
 
 
 def test_power_oversteer_in_a_limit_turn(plant):
-    spin = ch.power_oversteer(plant, hold_s=2.0)
+    spin, rear = ch.power_oversteer(plant, hold_s=2.0)
     assert spin.lateral_accel_before_mps2 > 0.6 * G
-    assert spin.spun and spin.time_to_wheel_spin_s < spin.time_to_spin_s
-    calm = ch.power_oversteer(plant, throttle_pct=0.0, hold_s=2.0)
+    assert spin.spun and rear.time_to_wheel_spin_s < spin.time_to_spin_s
+    calm, _ = ch.power_oversteer(plant, throttle_pct=0.0, hold_s=2.0)
     assert not calm.spun and calm.max_abs_sideslip_rad < 0.05
 
 
 def test_friction_scale_lowers_the_steady_lateral_acceleration(plant):
-    nominal = ch.max_lateral_accel(plant, speed_mps=20.0)
-    wet = ch.max_lateral_accel(DoubleTrackPlant(DoubleTrackPlantParams(friction_scale=0.8)),
-                               speed_mps=20.0)
+    nominal = manoeuvres.max_lateral_accel(plant, speed_mps=20.0, max_steer_rad=0.2)
+    wet = manoeuvres.max_lateral_accel(
+        DoubleTrackPlant(DoubleTrackPlantParams(friction_scale=0.8)), speed_mps=20.0,
+        max_steer_rad=0.2)
     assert nominal.max_lateral_accel_mps2 == pytest.approx(G, rel=0.10)
     assert wet.max_lateral_accel_mps2 < 0.85 * nominal.max_lateral_accel_mps2
 

@@ -8,7 +8,7 @@ independent plant the controller was not tuned on (docs/plants/double-track.md).
 - params.py: DoubleTrackPlantParams, the `[plant]` fields of `type = "double-track"`;
 - model.py: the equations as CasADi SX (tyres, loads, one integration step);
 - plant.py: DoubleTrackPlant (buffers, steering delay, sensors, checks);
-- characterise.py: open-loop measurements (tyre curves, launch, cornering, oversteer).
+- its open-loop measurements: drift_testbed/characterise/double_track.py.
 """
 
 from drift_testbed.plants.double_track.params import DoubleTrackPlantParams
