@@ -286,6 +286,13 @@ def test_an_interrupted_score_resumes_without_redoing_finished_runs(tmp_path, ca
     finally:
         scorecard.execute_tasks = real
     capsys.readouterr()
+    # the interrupted card counts only what finished, says so, and calls no unrun cell an error
+    partial = json.loads((tmp_path / "s" / "scorecard.json").read_text())
+    assert partial["interrupted"] and partial["runs"]["finished"] == 3
+    assert partial["verdict_counts"]["single-track"]["runs"] == 3
+    assert "Interrupted**: 3 of 10 planned runs" in (tmp_path / "s" / "scorecard.md").read_text()
+    cells = partial["studies"]["matrix"]["single-track"]["cells"]
+    assert not any("error" in c["failed"] for c in cells)
     assert cli.main(args) == 0
     out = capsys.readouterr().out
     assert "10 runs (3 reused)" in out

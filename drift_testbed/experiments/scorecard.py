@@ -212,9 +212,18 @@ def _run_score(controller: str, plants: list[str], out: Path, studies: list[Stud
                     get_plant_spec(st.plant), nominal.vehicle))
         oracle_tasks = [t for st, plans in told.values()
                         for t in _tasks(dataclasses.replace(st, plans=plans), done)]
+        n_oracle, oracle_done = len(oracle_tasks), 0
+
+        def oracle_stored(_res: dict) -> None:
+            nonlocal oracle_done
+            oracle_done += 1
+            if progress is not None:
+                progress(oracle_done / max(n_oracle, 1),
+                         f"oracle {oracle_done}/{n_oracle} failed draws told the truth")
+
         more_lost, interrupted = execute_tasks(
             oracle_tasks, {p.run_id: p for _st, plans in told.values() for p in plans},
-            runs_dir, workers=workers, scheduler=scheduler)
+            runs_dir, workers=workers, scheduler=scheduler, on_stored=oracle_stored)
         lost += more_lost
         for plant, (st, plans) in told.items():
             rows = collect_rows(out, st.plans)
@@ -222,6 +231,7 @@ def _run_score(controller: str, plants: list[str], out: Path, studies: list[Stud
             attribution[plant] = oracle_mod.summary(rows)
     card = scorecard(controller, suite, plants, studies, out, attribution)
     card["runs"] = {"planned": total, "reused": total - len(tasks),
+                    "finished": sum(done(i) for i in by_id),
                     "damaged_rerun": len(scan.damaged)}
     card["lost_runs"] = lost
     card["interrupted"] = interrupted
@@ -265,6 +275,8 @@ def scorecard(controller: str, suite: Suite, plants: list[str], studies: list[St
                 card["tasks"][v["task"]] = v["thresholds"]
         if st.name == "matrix":
             per = entry.setdefault(st.plant, {"passed": 0, "runs": 0, "cells": []})
+            if metrics[0] is None:
+                continue  # not run (an interrupted score): no result, not a failure
             c = cell_of(st.scenario, st.plant, metrics[0])
             per["runs"] += 1
             per["passed"] += c.passed
@@ -337,11 +349,22 @@ STUDY_TITLES = {"matrix": "matrix (drift, road, transition, quiet)",
                 "population": "simulated drivers"}
 
 
+def _interrupted_lines(card: dict) -> list[str]:
+    """An interrupted score's card counts only the runs that finished, and says so."""
+    if not card.get("interrupted"):
+        return []
+    runs = card.get("runs") or {}
+    return ["", f"**Interrupted**: {runs.get('finished', '?')} of {runs.get('planned', '?')} "
+                "planned runs finished and only those are counted; run the same command "
+                "again to finish it."]
+
+
 def markdown(card: dict) -> str:
     plants = card["plants"]
     scale = card["suite_definition"]["low_friction_scale"]
     lines = [f"Scorecard of controller `{card['controller']}` ({card['suite']} suite; "
              f"tasks {', '.join(sorted(card['tasks']))}): runs that pass their verdict",
+             *_interrupted_lines(card),
              "", "| study | " + " | ".join(plants) + " |",
              "| --- |" + " --- |" * len(plants)]
 
