@@ -74,7 +74,8 @@ class Suite:
     population_seed: int
 
 
-# The full suite: the README's scorecards (about 30 min on 2 cores for four plants).
+# The full suite: the README's scorecards (580 runs and the oracle's, ~45 min on 2 cores
+# for four plants; docs/results/scorecards.md).
 FULL = Suite("full", DEFAULT_SCENARIOS, 0.5, (0.7, 0.8, 0.9, 1.0, 1.1),
              (0.8, 0.9, 1.0, 1.1, 1.2), 60, 1, 100, 1)
 # --quick: one of each kind of study, within 5 min on 2 cores for the four built-in plants
