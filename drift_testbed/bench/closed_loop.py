@@ -113,6 +113,8 @@ def _timed_attribute(owner, name: str, clock: _Clock):
 def _physics_timer(plant, clock: _Clock):
     """A context that times the physics of the built-in plants (bench-only knowledge of
     where it is); it yields False for a plant whose physics cannot be told apart."""
+    # here, not at the top: `drift-testbed bench` is built with every command's parser,
+    # and the CommonRoad package costs ~0.11 s of import (python -X importtime)
     import mujoco
 
     from drift_testbed.plants import commonroad
@@ -220,6 +222,7 @@ def bench_closed_loop(plant_name: str, scenario: str = "paper-drift",
         outputs_s = CLOCK() - t0
         figures_s = None
         if figures:
+            # matplotlib only when figures are asked for (not in every command's start)
             from drift_testbed.viz.plots import drift_figures
 
             t0 = CLOCK()
