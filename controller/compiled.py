@@ -220,13 +220,21 @@ class BufferedFunction:
     (Function.buffer): `inputs` and `outputs` are numpy arrays of each argument's nonzeros
     (dense: column-major), filled and read by the caller; a call costs ~1 us plus the
     function's own arithmetic instead of the ~20-70 us of calling the Function on Python
-    numbers (its argument conversions). Same arithmetic, same result."""
+    numbers (its argument conversions). Same arithmetic, same result. `inputs` /
+    `outputs` may be the caller's own float64 arrays (views into a larger one too): the
+    function then reads and writes them in place. `evaluate` is the bare call, for loops
+    where the method call's own cost shows; it is valid while this object lives (the
+    CasADi buffer it calls is held here)."""
 
-    def __init__(self, function: ca.Function):
+    def __init__(self, function: ca.Function, inputs: list[np.ndarray] | None = None,
+                 outputs: list[np.ndarray] | None = None):
         self.function = function
-        self.inputs = [np.zeros(function.nnz_in(i)) for i in range(function.n_in())]
-        self.outputs = [np.zeros(function.nnz_out(i)) for i in range(function.n_out())]
+        self.inputs = inputs if inputs is not None else [
+            np.zeros(function.nnz_in(i)) for i in range(function.n_in())]
+        self.outputs = outputs if outputs is not None else [
+            np.zeros(function.nnz_out(i)) for i in range(function.n_out())]
         self._buf, self._eval = function.buffer()
+        self.evaluate = self._eval
         for i, b in enumerate(self.inputs):
             self._buf.set_arg(i, memoryview(b))
         for i, b in enumerate(self.outputs):

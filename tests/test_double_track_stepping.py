@@ -102,7 +102,7 @@ def test_the_fallback_without_a_compiler_steps_as_the_baked_chunk(monkeypatch):
     monkeypatch.setattr(stepping, "library", lambda dt, motor: None)
     params = DoubleTrackPlantParams(**CARS[1])
     plant = DoubleTrackPlant(params)
-    assert plant._many.__class__.__name__ == "_Buffered"
+    assert plant._many.__class__.__name__ == "BufferedFunction"
     assert [_bytes(plant.state_vector()) for _ in _drive(plant, 300)] == _baked_run(params, 300)
 
 

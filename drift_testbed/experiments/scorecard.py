@@ -232,7 +232,7 @@ def _run_score(controller: str, plants: list[str], out: Path, studies: list[Stud
             attribution[plant] = oracle_mod.summary(rows)
     card = scorecard(controller, suite, plants, studies, out, attribution)
     card["runs"] = {"planned": total, "reused": total - len(tasks),
-                    "finished": sum(done(i) for i in by_id),
+                    "finished": finished,
                     "damaged_rerun": len(scan.damaged)}
     card["lost_runs"] = lost
     card["interrupted"] = interrupted

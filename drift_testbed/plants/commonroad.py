@@ -53,6 +53,7 @@ from vehiclemodels.parameters_vehicle2 import parameters_vehicle2
 from vehiclemodels.utils import tire_model
 from vehiclemodels.vehicle_dynamics_std import vehicle_dynamics_std
 
+from controller.compiled import BufferedFunction
 from controller.errors import ConfigError, StateError
 from controller.validation import require, require_range
 from controller.vehicle import MotorParams, VehicleParams
@@ -275,12 +276,12 @@ class CommonRoadPlant(Plant):
         th, w = ca.SX.sym("throttle"), ca.SX.sym("speed")
         self._torque_fn = ca.Function("motor_torque", [th, w],
                                       [self.motor.motor_torque_nm(th, w)])
-        self._torque_buf, self._torque_eval = self._torque_fn.buffer()
         self._torque_in = np.zeros(2)
         self._torque_out = np.zeros(1)
-        self._torque_buf.set_arg(0, memoryview(self._torque_in[0:1]))
-        self._torque_buf.set_arg(1, memoryview(self._torque_in[1:2]))
-        self._torque_buf.set_res(0, memoryview(self._torque_out))
+        # kept: its CasADi buffer must outlive the bare call taken from it
+        self._torque_map = BufferedFunction(
+            self._torque_fn, [self._torque_in[0:1], self._torque_in[1:2]], [self._torque_out])
+        self._torque_eval = self._torque_map.evaluate
 
         # Steering: exact ZOH step of the first-order lag, gain per plant step
         wc = 2.0 * math.pi * self.params.steering_bandwidth_hz

@@ -15,9 +15,9 @@ import collections
 import dataclasses
 import math
 
-import casadi as ca
 import numpy as np
 
+from controller.compiled import BufferedFunction
 from controller.errors import ConfigError, StateError
 from controller.vehicle import MotorParams, VehicleParams
 from drift_testbed.plants.api import PlanarState, Plant, PlantCapabilities, WheelData
@@ -34,22 +34,6 @@ MAX_WHEEL_SURFACE_SPEED_MPS = 150.0
 # mu_i below this share of the nominal mu: the linear load sensitivity has left the
 # range it was written for (a wheel carrying several times its static load).
 MIN_MU_SHARE = 0.2
-
-
-class _Buffered:
-    """A CasADi Function evaluated in place on numpy arrays (no allocation per call)."""
-
-    def __init__(self, function: ca.Function, args: list[np.ndarray], res: list[np.ndarray]):
-        self.function = function
-        self.args, self.res = args, res
-        self._buf, self._eval = function.buffer()
-        for i, a in enumerate(args):
-            self._buf.set_arg(i, memoryview(a))
-        for i, r in enumerate(res):
-            self._buf.set_res(i, memoryview(r))
-
-    def __call__(self) -> None:
-        self._eval()
 
 
 class DoubleTrackPlant(Plant):
@@ -111,7 +95,7 @@ class DoubleTrackPlant(Plant):
                      for name, arrays in io.items()]
         else:
             fns = stepping.functions(self.timestep_s, car.motor)
-            bound = [_Buffered(fns[name], arrays[:-1], arrays[-1:])
+            bound = [BufferedFunction(fns[name], arrays[:-1], arrays[-1:])
                      for name, arrays in io.items()]
         return (car, *bound)
 

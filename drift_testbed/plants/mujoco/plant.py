@@ -26,7 +26,7 @@ import casadi as ca
 import mujoco
 import numpy as np
 
-from controller.compiled import CompilerUnavailable
+from controller.compiled import BufferedFunction, CompilerUnavailable
 from controller.errors import ConfigError, StateError
 from controller.vehicle import MotorParams, VehicleParams
 from drift_testbed.plants.api import PlanarState, Plant, PlantCapabilities, WheelData
@@ -126,12 +126,12 @@ class MujocoPlant(Plant):
         # buffer: the same expression as the controller's, ~1 us per evaluation.
         th, w = ca.SX.sym("throttle"), ca.SX.sym("speed")
         self._torque_fn = ca.Function("motor_torque", [th, w], [self.motor.motor_torque_nm(th, w)])
-        self._torque_buf, self._torque_eval = self._torque_fn.buffer()
         self._torque_in = np.zeros(2)
         self._torque_out = np.zeros(1)
-        self._torque_buf.set_arg(0, memoryview(self._torque_in[0:1]))
-        self._torque_buf.set_arg(1, memoryview(self._torque_in[1:2]))
-        self._torque_buf.set_res(0, memoryview(self._torque_out))
+        # kept: its CasADi buffer must outlive the bare call taken from it
+        self._torque_map = BufferedFunction(
+            self._torque_fn, [self._torque_in[0:1], self._torque_in[1:2]], [self._torque_out])
+        self._torque_eval = self._torque_map.evaluate
 
         self._drag_k = 0.5 * self.params.air_density_kgpm3 * self.params.drag_area_m2
         self._delay_steps = int(round(self.params.steering_delay_s / self.timestep_s))
