@@ -20,7 +20,7 @@ import casadi as ca
 import numpy as np
 from scipy.optimize import root
 
-from controller.compiled import BufferedFunction
+from controller.compiled import BufferedFunction, CompiledLibrary, CompilerUnavailable
 from controller.errors import ConfigError
 from controller.model import NU, NX, planar_dynamics, velocity_form_ode
 from controller.vehicle import VehicleParams
@@ -84,8 +84,13 @@ class Equilibrium:
 class EquilibriumSolver:
     """Builds the residual and Jacobian Functions once for a vehicle."""
 
-    def __init__(self, vehicle: VehicleParams | None = None):
+    def __init__(self, vehicle: VehicleParams | None = None, compiled: bool = False):
+        """compiled: the search's residual map as C (one small library per vehicle, built
+        once into the cache, ~0.3 s): its 40 sweeps ~10x faster, the same numbers (the
+        controller asks for it when its NMPC is compiled; without a compiler, CasADi's
+        virtual machine as before)."""
         self.vehicle = vehicle or VehicleParams()
+        self._compiled = compiled
         vp = self.vehicle
         sp = ca.SX.sym("sp", 2)  # V, beta
         z = ca.SX.sym("z", 3)  # r, delta, F_xr
@@ -183,22 +188,47 @@ class EquilibriumSolver:
         activation; this is ~20 ms and finds the same roots (tests/test_equilibrium.py)."""
         n = len(guesses)
         if self._res_map is None or self._map_size != n:
-            self._res_map, self._map_size = self._res.map(n), n
+            self._res_map, self._map_size = self._screen_function(n), n
+        f, (z_in, sp_in), (r_out, j_out) = self._res_map
+        sp_in[:] = np.tile(sp, n)  # the map's inputs and outputs: columns side by side
         z = guesses.T.copy()  # (3, n)
         step_cap = np.array([[2.0], [0.5], [5e3]])  # per iteration: r, delta, F_xr
         for _ in range(_SCREEN_ITERATIONS):
-            r, j = (np.asarray(v) for v in self._res_map(z, sp))
+            z_in[:] = z.ravel(order="F")
+            f()
+            r, j = r_out.reshape(3, n, order="F"), j_out.reshape(3, 3 * n, order="F")
             jac = j.reshape(3, n, 3).transpose(1, 0, 2)  # (n, 3, 3)
             with np.errstate(all="ignore"):  # pinv: a singular Jacobian gives least squares
                 dz = (np.linalg.pinv(jac) @ r.T[:, :, None])[:, :, 0].T
             z = z - np.clip(np.nan_to_num(dz, nan=0.0), -step_cap, step_cap)
-        r = np.asarray(self._res_map(z, sp)[0])
+        z_in[:] = z.ravel(order="F")
+        f()
+        r = r_out.reshape(3, n, order="F")
         near = np.isfinite(r).all(0) & (np.max(np.abs(r), 0) < _SCREEN_TOL)
         picked: list[np.ndarray] = []
         for zk in z.T[near]:
             if all(np.max(np.abs((zk - q) / [1.0, 1.0, 1e3])) > _DEDUPE_TOL for q in picked):
                 picked.append(zk)
         return np.array(picked).reshape(-1, 3)
+
+    def _screen_function(self, n: int):
+        """(call, inputs, outputs) of the residual at n points at once, on buffers: the
+        compiled map if asked for and a compiler is there, else CasADi's virtual machine
+        (~0.5 ms a sweep less than calling the map on numpy arrays). The C performs the
+        virtual machine's operations in its order: the same bits
+        (tests/test_fast_paths_loop.py)."""
+        mapped = self._res.map(n)
+        if self._compiled:
+            ins = mapped.mx_in()
+            named = ca.Function("equilibrium_screen", ins, mapped.call(ins))
+            try:
+                f = CompiledLibrary([named], "equilibrium_screen").functions[
+                    "equilibrium_screen"]
+                return f, list(f.inputs.values()), list(f.outputs.values())
+            except CompilerUnavailable:
+                pass  # the virtual machine: the same numbers, slower
+        f = BufferedFunction(mapped)
+        return f, f.inputs, f.outputs
 
     def _newton(self, z0: np.ndarray, sp: np.ndarray) -> np.ndarray | None:
         """A root of the residual from z0 = [r, delta, F_xr], or None."""

@@ -318,8 +318,8 @@ class RtiNmpc:
         self._ready = False
         self.last_info: SolveInfo | None = None  # of the last step()
         # the plan at every sample k Ts of the horizon, for consumers that expect that spacing
-        self._at_samples = interpolation_matrices(
-            self.ocp.node_times_s, np.arange(s.horizon_steps + 1) * s.sample_time_s)
+        self._sample_times = np.arange(s.horizon_steps + 1) * s.sample_time_s
+        self._at_samples = interpolation_matrices(self.ocp.node_times_s, self._sample_times)
 
     # --------------------------------------------------------------- running
     @property
@@ -367,10 +367,10 @@ class RtiNmpc:
         self._ready = True
 
     def set_reference(self, speed_ref_mps: float, sideslip_ref_rad: float) -> None:
-        ref = np.array([speed_ref_mps, sideslip_ref_rad], dtype=float)
-        if not np.all(np.isfinite(ref)):
-            raise StateError(f"NMPC reference is not finite: {ref.tolist()}")
-        self._ref[:] = ref
+        v, b = float(speed_ref_mps), float(sideslip_ref_rad)  # floats: ~1 us, not ~7
+        if not (math.isfinite(v) and math.isfinite(b)):
+            raise StateError(f"NMPC reference is not finite: {[v, b]}")
+        self._ref[0], self._ref[1] = v, b
 
     @property
     def predicted_states(self) -> np.ndarray:
@@ -386,7 +386,7 @@ class RtiNmpc:
     @property
     def predicted_times_s(self) -> np.ndarray:
         """Times of the rows of predicted_states from now: k Ts."""
-        return np.arange(self.settings.horizon_steps + 1) * self.settings.sample_time_s
+        return self._sample_times.copy()  # (made once: the settings are frozen)
 
     @property
     def plan_states(self) -> np.ndarray:

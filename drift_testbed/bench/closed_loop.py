@@ -41,13 +41,14 @@ import tempfile
 import time
 from pathlib import Path
 
+from drift_testbed.plants.api import Plant
 from drift_testbed.runs.drift import run_drift, write_drift_outputs
 from drift_testbed.scenario import load
 from drift_testbed.sim.observer import RunObserver
 
 PLANT_METHODS = ("step", "measure", "apply", "speed_mps", "sideslip_rad", "yaw_rate_radps",
                  "position_m", "heading_rad", "road_wheel_angle_rad", "qpos",
-                 "contact_coverage")
+                 "contact_coverage", "logged_truth")
 DEFAULT_PLANTS = ("mujoco", "double-track", "commonroad")
 
 
@@ -180,6 +181,9 @@ def bench_closed_loop(plant_name: str, scenario: str = "paper-drift",
     def instrument(plant, controller):
         separable.append(stack.enter_context(_physics_timer(plant, physics)))
         for name in PLANT_METHODS:
+            # Plant's default logged_truth calls the timed accessors: timed once, by them
+            if name == "logged_truth" and type(plant).logged_truth is Plant.logged_truth:
+                continue
             if hasattr(plant, name):
                 setattr(plant, name, plant_calls.wrap(getattr(plant, name)))
         if hasattr(plant, "wheel_data"):

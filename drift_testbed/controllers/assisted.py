@@ -70,7 +70,7 @@ class AssistedDriftController(Controller):
         # loads this module through the registry) should not pay
         from controller.equilibrium import EquilibriumSolver
 
-        self._equilibria = _EquilibriumCache(EquilibriumSolver(vehicle))
+        self._equilibria = _EquilibriumCache(EquilibriumSolver(vehicle, compiled=nmpc_settings.jit))
 
     def step(self, time_s: float, measurement, driver: DriverInput | None) -> ControlOutput:
         if driver is None:

@@ -116,6 +116,11 @@ class PlantCapabilities:
         return [f.name for f in dataclasses.fields(self) if getattr(self, f.name)]
 
 
+# what Plant.logged_truth reads (a subclass that redefines one of them gets the default)
+_LOGGED_ACCESSORS = ("position_m", "heading_rad", "road_wheel_angle_rad", "speed_mps",
+                     "sideslip_rad")
+
+
 class Plant(abc.ABC):
     """A vehicle simulation stepped at a fixed rate with held commands."""
 
@@ -123,6 +128,15 @@ class Plant(abc.ABC):
     label: str
     timestep_s: float
     capabilities: PlantCapabilities = PlantCapabilities()
+
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        # a subclass of a plant with a fused logged_truth that redefines an accessor (a
+        # plug-in built on MujocoPlant) gets the default, which asks the accessors: the
+        # loop logs what they say, as before logged_truth existed
+        if "logged_truth" not in cls.__dict__ and any(
+                name in cls.__dict__ for name in _LOGGED_ACCESSORS):
+            cls.logged_truth = Plant.logged_truth
 
     @abc.abstractmethod
     def reset(self, state: PlanarState) -> None: ...
@@ -163,6 +177,15 @@ class Plant(abc.ABC):
     def measure(self) -> np.ndarray:
         """[V, beta, r] as a controller sees them (plants add latency and noise here)."""
         return np.array([self.speed_mps(), self.sideslip_rad(), self.yaw_rate_radps()])
+
+    def logged_truth(self) -> tuple[float, float, float, float, float, float]:
+        """(x_m, y_m, heading_rad, road_wheel_angle_rad, speed_mps, sideslip_rad): the true
+        state the closed loop logs every sample, in one call. This default asks the
+        accessors above; a plant whose accessors share work (MuJoCo's kinematics) gives
+        the same numbers in one pass."""
+        xy = self.position_m()
+        return (xy[0], xy[1], self.heading_rad(), self.road_wheel_angle_rad(),
+                self.speed_mps(), self.sideslip_rad())
 
     # --- optional, see `capabilities` -----------------------------------------------
     def wheel_data(self) -> WheelData:

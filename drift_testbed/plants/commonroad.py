@@ -133,6 +133,17 @@ def _package_vehicle():
     return parameters_vehicle2()
 
 
+def _stiffness_terms(p, kx_per_fz: float, ky_per_fz: float) -> tuple[float, ...]:
+    """The parts of CommonRoadPlant._substeps' bounds that depend on the package's
+    parameters only, each the same operations in the same order as written out there
+    (so the bounds' bits do not change): a, m, h_s, a + b, the static part of F_z max,
+    R_w^2 K_x / F_z, I_y_w, the summed cornering stiffness and its yaw term."""
+    weight = p.m * GRAVITY_MPS2
+    c_sum = ky_per_fz * weight
+    return (p.a, p.m, p.h_s, p.a + p.b, weight * max(p.a, p.b) / (p.a + p.b),
+            p.R_w ** 2 * kx_per_fz, p.I_y_w, c_sum, c_sum * max(p.a, p.b) ** 2, p.I_z)
+
+
 def package_params(params: CommonRoadPlantParams, motor: MotorParams | None = None,
                    vehicle: VehicleParams | None = None):
     """The package's VehicleParameters object the plant passes to vehicle_dynamics_std.
@@ -294,6 +305,7 @@ class CommonRoadPlant(Plant):
         t = self.p.tire
         self._kx_per_fz = abs(t.p_kx1)  # longitudinal slip stiffness / F_z
         self._ky_per_fz = abs(t.p_ky1)  # cornering stiffness / F_z
+        self._bound_params = self._bound_terms = None  # _substeps' constants, per self.p
         self._sensor = DelayedNoisySensor(self.params, self.timestep_s, seed)
         self.reset(PlanarState(speed_mps=0.0))
 
@@ -313,8 +325,9 @@ class CommonRoadPlant(Plant):
         u_wf = max(0.0, v * math.cos(beta) * math.cos(delta)
                    + (v * math.sin(beta) + p.a * r) * math.sin(delta))
         u_wr = max(0.0, v * math.cos(beta))
-        self._x = [state.x_m, state.y_m, delta, v, state.heading_rad, r, beta,
-                   u_wf / p.R_w, u_wr / p.R_w]
+        # Python floats (a numpy scalar given here would stay in the state: see step())
+        self._x = [float(a) for a in (state.x_m, state.y_m, delta, v, state.heading_rad, r,
+                                      beta, u_wf / p.R_w, u_wr / p.R_w)]
         self._steer_cmd = delta
         self._steer_rl = delta
         self._delay = collections.deque([delta] * self._delay_steps)
@@ -352,7 +365,9 @@ class CommonRoadPlant(Plant):
             tin[0] = self._throttle
             tin[1] = self._gear * x[8]
             teval()
-            self._torque = tout[0] * self._torque_scale
+            # a Python float: a numpy scalar here would make every operation of the
+            # package's model a numpy scalar's (~2x slower, the same IEEE results)
+            self._torque = float(tout[0]) * self._torque_scale
             self._accel_input = self._torque * self._accel_per_torque
             u = [self._steer_rate, self._accel_input]
             m = self._substeps(x)
@@ -395,17 +410,17 @@ class CommonRoadPlant(Plant):
         F_z bounded by the weight (+ the load transfer of the input), speeds by the
         package's own 0.1 m/s floor.
         """
-        p = self.p
+        if self._bound_params is not self.p:
+            self._bound_params, self._bound_terms = self.p, _stiffness_terms(
+                self.p, self._kx_per_fz, self._ky_per_fz)
+        a, m, h_s, ab, fz_static, wheel_k, i_wheel, c_sum, c_yaw, i_z = self._bound_terms
         v = max(x[3], PACKAGE_MIN_SPEED_MPS)
-        u_w = max(v * abs(math.cos(x[6])) * math.cos(x[2]) - 0.5 * abs(x[5]) * p.a,
+        u_w = max(v * abs(math.cos(x[6])) * math.cos(x[2]) - 0.5 * abs(x[5]) * a,
                   PACKAGE_MIN_SPEED_MPS)
-        weight = p.m * GRAVITY_MPS2
-        fz_max = weight * max(p.a, p.b) / (p.a + p.b) + p.m * abs(self._accel_input) * p.h_s / (
-            p.a + p.b)
-        lam_wheel = p.R_w ** 2 * self._kx_per_fz * fz_max / (p.I_y_w * u_w)
-        c_sum = self._ky_per_fz * weight
-        lam_beta = c_sum / (p.m * v)
-        lam_yaw = c_sum * max(p.a, p.b) ** 2 / (p.I_z * v)
+        fz_max = fz_static + m * abs(self._accel_input) * h_s / ab
+        lam_wheel = wheel_k * fz_max / (i_wheel * u_w)
+        lam_beta = c_sum / (m * v)
+        lam_yaw = c_yaw / (i_z * v)
         lam = max(lam_wheel, lam_beta, lam_yaw)
         return min(MAX_SUBSTEPS, max(1, math.ceil(lam * self.timestep_s / RK4_STABLE_LAMBDA_H)))
 
@@ -449,6 +464,11 @@ class CommonRoadPlant(Plant):
     def measure(self) -> np.ndarray:
         """[V, beta, r] as the controller sees them: latency_s old, plus noise."""
         return self._sensor.read(self._truth())
+
+    def logged_truth(self) -> tuple[float, float, float, float, float, float]:
+        """Plant.logged_truth from one read of the state."""
+        x = self._x  # a list (the package's)
+        return (float(x[0]), float(x[1]), float(x[4]), float(x[2]), float(x[3]), float(x[6]))
 
     # --- extra accessors ------------------------------------------------------------
     @property

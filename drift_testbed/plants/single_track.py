@@ -216,6 +216,11 @@ class SingleTrackPlant(Plant):
         """[V, beta, r] as the controller sees them: latency_s old, plus noise."""
         return self._sensor.read(self._s[:3])
 
+    def logged_truth(self) -> tuple[float, float, float, float, float, float]:
+        """Plant.logged_truth from one read of the state."""
+        s = self._s.tolist()
+        return (s[3], s[4], s[5], float(self._cmd[0]), s[0], s[1])
+
     def wheel_data(self) -> WheelData:
         """The two axles of the single-track model (the front at its static load, the
         rear with its load transfer, controller.model; no wheel speeds, so the slip ratio

@@ -106,17 +106,17 @@ def run_closed_loop(plant: Plant, controller: Controller, duration_s: float, *,
                     y = plant.measure()
                     drv = driver.sample(t) if driver is not None else None
                     out = controller.step(t, y, drv)
-                    xy = plant.position_m()
-                    true_v, true_beta = plant.speed_mps(), plant.sideslip_rad()
+                    # the true state in one call (Plant.logged_truth: the accessors')
+                    x_m, y_m, heading, wheel_angle, true_v, true_beta = plant.logged_truth()
                     # LOOP_COLUMNS in order, then the controller's log by column index:
                     # no dict per sample (the row reads back as a RowView)
                     row = rec.write_sample(
                         (t, y[0], y[1], y[2], out.speed_ref_mps, out.sideslip_ref_rad,
                          drv.steer_wheel_rad if drv else math.nan,
                          drv.throttle_pct if drv else math.nan,
-                         out.steer_wheel_rad, out.throttle_pct, plant.road_wheel_angle_rad(),
-                         float(out.active), out.solve_time_ms, xy[0], xy[1],
-                         plant.heading_rad(), true_v, true_beta), out.log)
+                         out.steer_wheel_rad, out.throttle_pct, wheel_angle,
+                         float(out.active), out.solve_time_ms, x_m, y_m,
+                         heading, true_v, true_beta), out.log)
                     if has_qpos:
                         if qpos is None:
                             qpos = np.full((n_ctrl + 1, plant.qpos().size), np.nan)

@@ -201,6 +201,12 @@ class DoubleTrackPlant(Plant):
         """[V, beta, r] as the controller sees them: latency_s old, plus noise."""
         return self._sensor.read(self._truth())
 
+    def logged_truth(self) -> tuple[float, float, float, float, float, float]:
+        """Plant.logged_truth from one read of the state."""
+        x = self._x.tolist()
+        vx, vy = x[3], x[4]
+        return (x[0], x[1], x[2], x[model.IX["delta"]], math.hypot(vx, vy), math.atan2(vy, vx))
+
     def wheel_data(self) -> WheelData:
         """Per-wheel slips (kinematic, WheelData's definitions), loads and the forces of
         the tyres' transient slips, wheel frames."""

@@ -185,10 +185,15 @@ class MujocoPlant(Plant):
         ptrs = [d.qpos, d.qvel, d.ctrl, d.xfrc_applied[self._chassis], d.actuator_velocity,
                 d.sensordata, solref, self._contacts.touched, self._delay_ring,
                 self._snapshots, tyre_k, radius]
+        # the delayed sensor's [V, beta, r] of the snapshot rows: in C where compiled
+        self._snapshot_truth = lambda k: self._truth_rows(self._snapshots[:k])
         try:
-            return cs.CompiledSteps(self._torque_fn, m, d, ptrs, iv, st)
+            steps = cs.CompiledSteps(self._torque_fn, m, d, ptrs, iv, st)
         except (CompilerUnavailable, OSError, AttributeError):
             return None  # the Python steps give the same trajectory, only slower
+        self._snapshot_truth = steps.truth_rows(self._snapshots, self._cog_local,
+                                                np.zeros((SNAPSHOT_ROWS, 3)))
+        return steps
 
     # --- set-up -----------------------------------------------------------------
     def _settle(self) -> None:
@@ -285,7 +290,7 @@ class MujocoPlant(Plant):
                 k = min(n - done, SNAPSHOT_ROWS)
                 self._compiled(k)
                 self._contacts.steps += k
-                for truth in self._truth_rows(self._snapshots[:k]):
+                for truth in self._snapshot_truth(k):
                     self._sensor.record(truth)
                 done += k
         self._check("step")
@@ -425,6 +430,15 @@ class MujocoPlant(Plant):
     def measure(self) -> np.ndarray:
         """[V, beta, r] as the controller sees them: latency_s old, plus noise."""
         return self._sensor.read(self._truth())
+
+    def logged_truth(self) -> tuple[float, float, float, float, float, float]:
+        """Plant.logged_truth in one pass over the kinematics: position_m, heading_rad,
+        road_wheel_angle_rad, speed_mps and sideslip_rad's own operations."""
+        rot, vx, vy, _ = self._kinematics()
+        xy = self.data.qpos[0:2] + (rot @ self._cog_local)[:2]
+        left, right = (float(self.data.qpos[i]) for i in self._steer_qpos)
+        return (float(xy[0]), float(xy[1]), math.atan2(rot[1, 0], rot[0, 0]),
+                self._ackermann_inverse(left, right), math.hypot(vx, vy), math.atan2(vy, vx))
 
     # --- extra accessors ----------------------------------------------------------
     def throttle_pct(self) -> float:

@@ -157,6 +157,46 @@ CASADI_SYMBOL_EXPORT int drift_mujoco_steps(drift_mj_step_fn step, const void* m
   }
   return 0;
 }
+
+typedef void (*drift_quat2mat_fn)(double*, const double*);
+
+/* CPython's math.atan2 (its special cases of NaN, infinities and zeros, else C's) */
+static double drift_py_atan2(double y, double x) {
+  const double pi = 3.14159265358979323846;
+  if (isnan(x) || isnan(y)) return NAN;
+  if (isinf(y)) {
+    if (isinf(x)) return copysign(copysign(1.0, x) == 1.0 ? pi * 0.25 : pi * 0.75, y);
+    return copysign(pi / 2, y);
+  }
+  if (isinf(x) || y == 0.0) {
+    if (copysign(1.0, x) == 1.0) return copysign(0.0, y);
+    return copysign(pi, y);
+  }
+  return atan2(y, x);
+}
+
+/* MujocoPlant._truth_rows of k snapshot rows: [V, beta, r] per row, with the same
+   operations in the same order (MuJoCo's own mju_quat2Mat, rot^T v as its sums left to
+   right, omega x c, CPython's hypot and atan2) */
+CASADI_SYMBOL_EXPORT int drift_truth_rows(drift_quat2mat_fn quat2mat, const double* snap,
+                                          int k, const double* c, double* out) {
+  double rot[9];
+  int j;
+  for (j = 0; j < k; ++j) {
+    const double* row = snap + 10 * j;
+    const double *v = row + 4, *w = row + 7;
+    double vx, vy;
+    quat2mat(rot, row);
+    vx = rot[0] * v[0] + rot[3] * v[1] + rot[6] * v[2];
+    vy = rot[1] * v[0] + rot[4] * v[1] + rot[7] * v[2];
+    vx = vx + (w[1] * c[2] - w[2] * c[1]);
+    vy = vy + (w[2] * c[0] - w[0] * c[2]);
+    out[3 * j] = drift_cr_hypot(vx, vy);
+    out[3 * j + 1] = drift_py_atan2(vy, vx);
+    out[3 * j + 2] = w[2];
+  }
+  return 0;
+}
 """
 
 
@@ -189,3 +229,18 @@ class CompiledSteps:
 
     def __call__(self, n: int) -> None:
         self._fn(*self._args, n)
+
+    def truth_rows(self, snapshots: np.ndarray, cog_local: np.ndarray, out: np.ndarray):
+        """A function of k: MujocoPlant._truth_rows(snapshots[:k]) in C, into out[:k] (the
+        arrays: C-contiguous float64, snapshots (rows, SNAPSHOT), out (rows, 3))."""
+        fn = self.library._lib.drift_truth_rows
+        fn.restype = ctypes.c_int
+        fn.argtypes = [ctypes.c_void_p] * 2 + [ctypes.c_int] + [ctypes.c_void_p] * 2
+        quat2mat = ctypes.cast(_libmujoco().mju_quat2Mat, ctypes.c_void_p).value
+        keep = (snapshots, cog_local, out)  # the pointers point into these
+        snap_p, cog_p, out_p = (a.ctypes.data for a in keep)
+
+        def rows(k: int) -> np.ndarray:
+            fn(quat2mat, snap_p, k, cog_p, out_p)
+            return keep[2][:k]
+        return rows
