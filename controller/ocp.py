@@ -35,6 +35,7 @@ RESIDUAL_TERMS = (
     ("front_slip", "weight_front_slip", "front_slip_scale_rad", False),
     ("sideslip_rate", "weight_sideslip_rate", "max_sideslip_rate_radps", False),
     ("throttle_variation", "weight_throttle_variation", "max_throttle_pct", False),
+    ("yaw_rate", "weight_yaw_rate", "yaw_rate_scale_radps", False),
 )
 TERMINAL = [i for i, term in enumerate(RESIDUAL_TERMS) if term[3]]
 # the entries of h that are linear in (xi, u): their Gauss-Newton Hessian is constant
@@ -50,10 +51,10 @@ THROTTLE_ANCHOR = ND + 2
 
 
 def residual(xi, u, ref, p, vp: VehicleParams, front_slip_fraction: float,
-             max_sideslip_rate: float):
+             max_sideslip_rate: float, yaw_rate_ratio: float):
     """h(xi, u, ref, p) = [V - V_ref, beta - beta_ref, u_delta, u_tau, front slip excess,
-    sideslip-rate excess, tau_c - throttle anchor] (order of RESIDUAL_TERMS); xi, u one
-    node (column).
+    sideslip-rate excess, tau_c - throttle anchor, yaw-rate excess] (order of
+    RESIDUAL_TERMS); xi, u one node (column).
 
     The sideslip-rate term is a soft limit, Sun et al.'s restriction the paper cites:
     |d beta / dt| beyond max_sideslip_rate costs, below it nothing, so that it slows a
@@ -63,7 +64,24 @@ def residual(xi, u, ref, p, vp: VehicleParams, front_slip_fraction: float,
     return ca.vertcat(xi[0] - ref[0], xi[1] - ref[1], u[0], u[1],
                       front_slip_excess(xi, p[ND], vp, front_slip_fraction),
                       ca.fmax(0.0, ca.fabs(beta_rate) - max_sideslip_rate),
-                      xi[4] - p[THROTTLE_ANCHOR])
+                      xi[4] - p[THROTTLE_ANCHOR],
+                      yaw_rate_excess(xi, p[ND:ND + 2], vp, yaw_rate_ratio))
+
+
+def yaw_rate_excess(xi, mu, vp: VehicleParams, ratio: float):
+    """How far |r| is beyond `ratio` x mu g / V, the yaw rate at which the road's grip
+    can hold the car on its path (the bound an electronic stability control holds; in a
+    drift, where both axles slide, the steady yaw rate is close to it).
+
+    Why: at initiation the plants' rears let go faster (or later, then all at once) than
+    the model's, and the car over-rotates before the prediction sees it: peak yaw rate
+    2-3.4x the drift's, sideslip 0.15-0.2 rad past the request on most Monte-Carlo draws.
+    A plan that pays for yaw rate beyond the grip's bound counter-steers as the yaw rate
+    builds, not when the sideslip arrives. mu: the mean of the axles' estimates.
+    """
+    v = ca.fmax(xi[0], 1.0)
+    bound = ratio * 0.5 * (mu[0] + mu[1]) * vp.gravity_mps2 / v
+    return ca.fmax(0.0, ca.fabs(xi[2]) - bound)
 
 
 def terminal_residual(xi, ref):
@@ -109,6 +127,7 @@ class Ocp:
     vehicle: VehicleParams
     front_slip_fraction: float
     max_sideslip_rate: float  # rad/s, where the sideslip-rate soft limit starts
+    yaw_rate_ratio: float  # the yaw-rate soft limit starts at this x mu g / V
 
     @property
     def n(self) -> int:
@@ -121,7 +140,7 @@ class Ocp:
     def residual(self, xi, u, ref, p):
         """h at one node (see residual())."""
         return residual(xi, u, ref, p, self.vehicle, self.front_slip_fraction,
-                        self.max_sideslip_rate)
+                        self.max_sideslip_rate, self.yaw_rate_ratio)
 
     def objective(self, X, U, ref, p):
         """The cost of a trajectory X (NX, N+1), U (NU, N): the NLP objective."""
@@ -195,4 +214,5 @@ def build_ocp(settings, vehicle: VehicleParams) -> Ocp:
         vehicle=vehicle,
         front_slip_fraction=s.front_slip_limit_fraction,
         max_sideslip_rate=s.max_sideslip_rate_radps,
+        yaw_rate_ratio=s.max_yaw_rate_ratio,
     )

@@ -45,10 +45,22 @@ def _sideslip_rate_excess(beta_rate_target: float, limit: float) -> float:
     u, ref = ca.DM.zeros(2), ca.DM([15.0, 0.0])
     p = nominal_parameters(vp)
     p[1] = beta_rate_target
-    h = residual(xi, u, ref, ca.DM(p), vp, 0.8, limit)
+    h = residual(xi, u, ref, ca.DM(p), vp, 0.8, limit, 1.3)
     return float(h[5])
 
 
 @pytest.mark.parametrize("rate, expected", [(0.5, 0.0), (-0.9, 0.0), (1.3, 0.3), (-1.6, 0.6)])
 def test_sideslip_rate_soft_limit_costs_only_beyond_its_limit(rate, expected):
     assert _sideslip_rate_excess(rate, 1.0) == pytest.approx(expected, abs=1e-9)
+
+
+# at 16 m/s on mu 0.9 the grip's yaw rate mu g / V is 0.552 rad/s; the limit at 1.3 x it
+@pytest.mark.parametrize("yaw_rate, expected", [(0.6, 0.0), (-0.7, 0.0), (0.9, 0.9 - 1.3 * 0.552),
+                                                (-1.2, 1.2 - 1.3 * 0.552)])
+def test_yaw_rate_soft_limit_costs_only_beyond_the_grips_yaw_rate(yaw_rate, expected):
+    vp = VehicleParams()
+    p = nominal_parameters(vp)
+    p[3] = p[4] = 0.9  # both axles' friction estimate
+    xi = ca.DM([16.0, -0.2, yaw_rate, 0.0, 30.0])
+    h = residual(xi, ca.DM.zeros(2), ca.DM([16.0, -0.2]), ca.DM(p), vp, 0.8, 1.0, 1.3)
+    assert float(h[7]) == pytest.approx(expected, abs=2e-3)  # 0.552 is mu g / V rounded

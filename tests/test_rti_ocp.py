@@ -44,7 +44,8 @@ def test_weights_follow_the_residual_order():
     w, w_n = weights(s)
     assert [term[0] for term in RESIDUAL_TERMS] == ["speed", "sideslip", "steer_rate",
                                                     "throttle_rate", "front_slip",
-                                                    "sideslip_rate", "throttle_variation"]
+                                                    "sideslip_rate", "throttle_variation",
+                                                    "yaw_rate"]
     assert w[0] == pytest.approx(s.weight_speed / s.max_speed_mps**2)
     assert w[2] == pytest.approx(s.weight_steer_rate / s.max_steer_rate_radps**2)
     np.testing.assert_array_equal(w_n, w[:2])

@@ -32,7 +32,7 @@ DIVISORS = [
     "vehicle.sliding_slip_width", "vehicle.motor.wheel_radius_m",
     "nmpc.max_speed_mps", "nmpc.max_sideslip_rad", "nmpc.max_steer_rate_radps",
     "nmpc.max_throttle_rate_pctps", "nmpc.front_slip_scale_rad",
-    "nmpc.max_sideslip_rate_radps",
+    "nmpc.max_sideslip_rate_radps", "nmpc.yaw_rate_scale_radps",
     "estimator.error_speed_mps", "estimator.error_sideslip_rad",
     "estimator.error_yaw_rate_radps",
     "plant.friction_scale", "plant.front_friction_scale", "plant.rear_friction_scale",
