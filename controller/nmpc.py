@@ -70,6 +70,7 @@ class NmpcSettings:
     | throttle_variation_filter_time_s | s | time constant of that filtered throttle (the anchor) |
     | weight_yaw_rate, yaw_rate_scale_radps | -, rad/s | weight of the yaw-rate soft limit |
     | max_yaw_rate_ratio | - | abs(r) free up to this x mu g / V |
+    | yaw_rate_horizon_s | s | the limit applies over this first part of the plan |
     | integrator_substeps | - | ERK4 steps per shooting interval |
     | qp_max_iterations | - | HPIPM iteration cap (cap reached = failed solve) |
     | qp_tolerance | - | HPIPM stationarity/equality/inequality/complementarity tolerance |
@@ -128,10 +129,12 @@ class NmpcSettings:
     # paper's cost.
     weight_throttle_variation: float = 0.0
     throttle_variation_filter_time_s: float = 1.0
-    # Not in the paper, off: a soft limit on abs(r) beyond max_yaw_rate_ratio x mu g / V
-    # (controller.ocp.yaw_rate_excess). 0 = the paper's cost.
-    weight_yaw_rate: float = 0.0
+    # Not in the paper: a soft limit on abs(r) beyond 1.3 x mu g / V, the yaw rate the
+    # road's grip can hold (controller.ocp.yaw_rate_excess), so that the plan
+    # counter-steers as an over-rotation builds. 0 = the paper's cost.
+    weight_yaw_rate: float = 100.0
     max_yaw_rate_ratio: float = 1.3
+    yaw_rate_horizon_s: float = 0.4
     yaw_rate_scale_radps: float = 0.1
     integrator_substeps: int = 1
     qp_max_iterations: int = 50
@@ -254,6 +257,7 @@ def _check_bounds(s: NmpcSettings) -> None:
                   why="normalises the yaw rate's excess")
     require_range(s, "max_yaw_rate_ratio", 0.5, 10.0, unit="- (x mu g / V)",
                   why="below half the grip's yaw rate no drift is left to hold")
+    require_range(s, "yaw_rate_horizon_s", 0.0, 10.0, unit="s")
     require_range(s, "disturbance_filter_time_s", 0.0, 1000.0, low_open=True, unit="s")
     require(len(s.disturbance_channels) <= 100, s, "disturbance_channels", "too long")
     for name, unit in (("max_disturbance_speed_mps2", "m/s^2"),

@@ -51,10 +51,11 @@ THROTTLE_ANCHOR = ND + 2
 
 
 def residual(xi, u, ref, p, vp: VehicleParams, front_slip_fraction: float,
-             max_sideslip_rate: float, yaw_rate_ratio: float):
+             max_sideslip_rate: float, yaw_rate_ratio: float, yaw_rate_on=1.0):
     """h(xi, u, ref, p) = [V - V_ref, beta - beta_ref, u_delta, u_tau, front slip excess,
     sideslip-rate excess, tau_c - throttle anchor, yaw-rate excess] (order of
-    RESIDUAL_TERMS); xi, u one node (column).
+    RESIDUAL_TERMS); xi, u one node (column); yaw_rate_on: 1 where the yaw-rate limit
+    applies to this stage, 0 where not (Ocp.yaw_rate_on).
 
     The sideslip-rate term is a soft limit, Sun et al.'s restriction the paper cites:
     |d beta / dt| beyond max_sideslip_rate costs, below it nothing, so that it slows a
@@ -65,7 +66,7 @@ def residual(xi, u, ref, p, vp: VehicleParams, front_slip_fraction: float,
                       front_slip_excess(xi, p[ND], vp, front_slip_fraction),
                       ca.fmax(0.0, ca.fabs(beta_rate) - max_sideslip_rate),
                       xi[4] - p[THROTTLE_ANCHOR],
-                      yaw_rate_excess(xi, p[ND:ND + 2], vp, yaw_rate_ratio))
+                      yaw_rate_on * yaw_rate_excess(xi, p[ND:ND + 2], vp, yaw_rate_ratio))
 
 
 def yaw_rate_excess(xi, mu, vp: VehicleParams, ratio: float):
@@ -77,10 +78,18 @@ def yaw_rate_excess(xi, mu, vp: VehicleParams, ratio: float):
     the model's, and the car over-rotates before the prediction sees it: peak yaw rate
     2-3.4x the drift's, sideslip 0.15-0.2 rad past the request on most Monte-Carlo draws.
     A plan that pays for yaw rate beyond the grip's bound counter-steers as the yaw rate
-    builds, not when the sideslip arrives. mu: the mean of the axles' estimates.
+    builds, not when the sideslip arrives.
+
+    mu: the mean of the axles' estimates, but never below the vehicle's nominal friction:
+    the estimate drops in the initiation's transient (a_y below mu g while the car is not
+    yet sliding on both axles), and a bound below the drift's own yaw rate then holds the
+    car out of the drift it was asked for (single-track Monte-Carlo: beta stuck at -0.12
+    for 1.5 s, the throttle cycling 0-86 %). On a wet road the bound is therefore loose,
+    which costs nothing: the estimate's own model change does the work there.
     """
     v = ca.fmax(xi[0], 1.0)
-    bound = ratio * 0.5 * (mu[0] + mu[1]) * vp.gravity_mps2 / v
+    grip = ca.fmax(0.5 * (mu[0] + mu[1]), vp.friction_coefficient)
+    bound = ratio * grip * vp.gravity_mps2 / v
     return ca.fmax(0.0, ca.fabs(xi[2]) - bound)
 
 
@@ -128,6 +137,17 @@ class Ocp:
     front_slip_fraction: float
     max_sideslip_rate: float  # rad/s, where the sideslip-rate soft limit starts
     yaw_rate_ratio: float  # the yaw-rate soft limit starts at this x mu g / V
+    yaw_rate_max_interval_s: float  # it applies to the stages no longer than this
+
+    def yaw_rate_on(self, dt):
+        """1 on the stages the yaw-rate limit applies to (the first nmpc.yaw_rate_horizon_s
+        of the plan: dt_k grows along the grid), else 0; dt a number or a symbol.
+
+        Why not the whole plan: a held drift's small sideslip corrections are planned at
+        the horizon's end, through a yaw rate there that the limit then priced: the plan
+        postponed them for good (a steady 0.02 rad offset on the single-track car, which
+        is the model). The over-rotation the limit is for happens within 0.5 s."""
+        return ca.if_else(dt <= self.yaw_rate_max_interval_s, 1.0, 0.0)
 
     @property
     def n(self) -> int:
@@ -137,20 +157,20 @@ class Ocp:
     def node_times_s(self) -> np.ndarray:
         return np.concatenate([[0.0], np.cumsum(self.interval_s)])
 
-    def residual(self, xi, u, ref, p):
-        """h at one node (see residual())."""
+    def residual(self, xi, u, ref, p, dt):
+        """h at one stage of length dt (see residual())."""
         return residual(xi, u, ref, p, self.vehicle, self.front_slip_fraction,
-                        self.max_sideslip_rate, self.yaw_rate_ratio)
+                        self.max_sideslip_rate, self.yaw_rate_ratio, self.yaw_rate_on(dt))
 
     def objective(self, X, U, ref, p):
         """The cost of a trajectory X (NX, N+1), U (NU, N): the NLP objective."""
         x, u = ca.SX.sym("x", NX), ca.SX.sym("u", NU)
-        r, pp = ca.SX.sym("ref", NREF), ca.SX.sym("p", NP)
-        h = self.residual(x, u, r, pp)
-        stage = ca.Function("stage_cost", [x, u, r, pp],
+        r, pp, dt = ca.SX.sym("ref", NREF), ca.SX.sym("p", NP), ca.SX.sym("dt")
+        h = self.residual(x, u, r, pp, dt)
+        stage = ca.Function("stage_cost", [x, u, r, pp, dt],
                             [ca.dot(ca.DM(self.stage_weights), h**2)])
         costs = stage.map(self.n)(X[:, :self.n], U, ca.repmat(ref, 1, self.n),
-                                  ca.repmat(p, 1, self.n))
+                                  ca.repmat(p, 1, self.n), ca.DM(self.interval_s).T)
         terminal = ca.dot(ca.DM(self.terminal_weights), terminal_residual(X[:, self.n], ref) ** 2)
         return 0.5 * (ca.dot(ca.DM(self.interval_s), costs.T) + terminal)
 
@@ -203,8 +223,12 @@ def build_ocp(settings, vehicle: VehicleParams) -> Ocp:
     lower = np.tile(x_lo, (n + 1, 1))
     lower[n, 4] = s.min_terminal_throttle_pct
     w, w_n = weights(s)
+    interval_s = shooting_intervals_s(s.sample_time_s, s.horizon_steps, n)
+    starts = np.concatenate([[0.0], np.cumsum(interval_s)[:-1]])
+    # the longest interval that starts inside the limit's horizon (all: a uniform grid)
+    yaw_dt = float(np.max(interval_s[starts < s.yaw_rate_horizon_s - 1e-12], initial=0.0))
     return Ocp(
-        interval_s=shooting_intervals_s(s.sample_time_s, s.horizon_steps, n),
+        interval_s=interval_s,
         stage_weights=w, terminal_weights=w_n,
         state_lower=lower, state_upper=np.tile(x_hi, (n + 1, 1)),
         input_lower=np.array([-s.max_steer_rate_radps, -s.max_throttle_rate_pctps]),
@@ -215,4 +239,5 @@ def build_ocp(settings, vehicle: VehicleParams) -> Ocp:
         front_slip_fraction=s.front_slip_limit_fraction,
         max_sideslip_rate=s.max_sideslip_rate_radps,
         yaw_rate_ratio=s.max_yaw_rate_ratio,
+        yaw_rate_max_interval_s=yaw_dt * (1 + 1e-9),
     )

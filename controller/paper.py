@@ -27,6 +27,7 @@ PAPER_SETTINGS: dict[str, dict[str, object]] = {
         "weight_sideslip_rate": 0.0,
         "weight_throttle_rate": 1e3,
         "weight_throttle_variation": 0.0,
+        "weight_yaw_rate": 0.0,
     },
     "vehicle": {"sliding_friction_ratio": 1.0, "cog_height_m": 0.0},
     "supervisor": {"sideslip_ref_rate_radps": 0.0},

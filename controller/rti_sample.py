@@ -70,7 +70,7 @@ class RtiFunctions:
         p, dt, ref = ca.SX.sym("p", NP), ca.SX.sym("dt"), ca.SX.sym("ref", NREF)
         xu = ca.vertcat(x, u)
         xn = ocp.step(x, u, p, dt)
-        h = ocp.residual(x, u, ref, p)
+        h = ocp.residual(x, u, ref, p, dt)
         h_n = terminal_residual(x, ref)
         w, w_n = ocp.stage_weights, ocp.terminal_weights
         grad = dt * ca.mtimes(ca.jacobian(h, xu).T, ca.DM(w) * h)

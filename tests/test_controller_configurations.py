@@ -54,13 +54,23 @@ def test_sideslip_rate_soft_limit_costs_only_beyond_its_limit(rate, expected):
     assert _sideslip_rate_excess(rate, 1.0) == pytest.approx(expected, abs=1e-9)
 
 
-# at 16 m/s on mu 0.9 the grip's yaw rate mu g / V is 0.552 rad/s; the limit at 1.3 x it
-@pytest.mark.parametrize("yaw_rate, expected", [(0.6, 0.0), (-0.7, 0.0), (0.9, 0.9 - 1.3 * 0.552),
-                                                (-1.2, 1.2 - 1.3 * 0.552)])
-def test_yaw_rate_soft_limit_costs_only_beyond_the_grips_yaw_rate(yaw_rate, expected):
-    vp = VehicleParams()
+def _yaw_rate_excess(yaw_rate: float, mu_estimate: float) -> float:
+    vp = VehicleParams()  # nominal friction 1.0
     p = nominal_parameters(vp)
-    p[3] = p[4] = 0.9  # both axles' friction estimate
+    p[3] = p[4] = mu_estimate  # both axles' friction estimate
     xi = ca.DM([16.0, -0.2, yaw_rate, 0.0, 30.0])
     h = residual(xi, ca.DM.zeros(2), ca.DM([16.0, -0.2]), ca.DM(p), vp, 0.8, 1.0, 1.3)
-    assert float(h[7]) == pytest.approx(expected, abs=2e-3)  # 0.552 is mu g / V rounded
+    return float(h[7])
+
+
+G = 9.81  # VehicleParams().gravity_mps2
+
+
+# the limit starts at 1.3 x mu g / V (16 m/s), mu the estimate but never below nominal
+@pytest.mark.parametrize("yaw_rate, mu, expected", [
+    (0.85, 1.1, 0.0), (-0.85, 1.1, 0.0),
+    (1.0, 1.1, 1.0 - 1.3 * 1.1 * G / 16), (-1.2, 1.1, 1.2 - 1.3 * 1.1 * G / 16),
+    (0.78, 0.8, 0.0),  # a low estimate does not lower the bound below nominal
+    (0.9, 0.8, 0.9 - 1.3 * 1.0 * G / 16)])
+def test_yaw_rate_soft_limit_costs_only_beyond_the_grips_yaw_rate(yaw_rate, mu, expected):
+    assert _yaw_rate_excess(yaw_rate, mu) == pytest.approx(expected, abs=1e-3)

@@ -89,11 +89,12 @@ def test_front_slip_limit_gives_a_per_stage_gauss_newton_hessian():
     _, _, g, _, _, cost, h = f.prepare(X, U, np.array([20.0, -0.43]), p)
     # J^T W J of the whole residual, per stage, in the scaled variables
     x, u = ca.SX.sym("x", NX), ca.SX.sym("u", NU)
-    res = nmpc.ocp.residual(x, u, np.array([20.0, -0.43]), p)
-    jac = ca.Function("j", [x, u], [ca.jacobian(res, ca.vertcat(x, u))])
+    dt_sym = ca.SX.sym("dt")
+    res = nmpc.ocp.residual(x, u, np.array([20.0, -0.43]), p, dt_sym)
+    jac = ca.Function("j", [x, u, dt_sym], [ca.jacobian(res, ca.vertcat(x, u))])
     dense = np.zeros((f.nw, f.nw))
     for k, dt in enumerate(nmpc.ocp.interval_s):
-        j = np.asarray(jac(X[:, k], U[:, k]))
+        j = np.asarray(jac(X[:, k], U[:, k], dt))
         o = k * (NX + NU)
         dense[o:o + NX + NU, o:o + NX + NU] = dt * j.T @ np.diag(nmpc.ocp.stage_weights) @ j
     jt = np.asarray(ca.DM(ca.jacobian(ca.vertcat(x[0] - 20.0, x[1] + 0.43), x)).full())
