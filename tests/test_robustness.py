@@ -181,12 +181,13 @@ def test_paper_drift_cut_keeps_one_scored_hold_and_the_controller():
 
 ROBUSTNESS_SET = [("friction", 0.8), ("friction", 1.0), ("mass", 0.9), ("mass", 1.1)]
 # Measured failures of the current controller (see docs/robustness.md), kept as strict
-# xfails so they turn into failures the day the controller meets them. Judged by drift-v1,
-# two hold the drift (0.018 / 0.023 rad) but the catch after the initiation still swings
-# the wheel in the first scored window (7-8 s): wheel spread 2.04 / 2.2 rad (> 2).
+# xfails so they turn into failures the day the controller meets them. Judged by drift-v1.
+# mass x 1.1 passes since the yaw-rate soft limit (wheel spread 2.2 rad before it, 0.54
+# after); on mu x 0.8 the road's lower grip is learnt only after the initiation, and the
+# drift settles slowly towards the request (main 8f78ebd: hold 0.050, settling 4.8 s).
 KNOWN_FAILURES: dict[tuple[str, float], str] = {
-    ("friction", 0.8): "wheel spread 2.04 rad > 2 (the catch's swing at 7-8 s)",
-    ("mass", 1.1): "wheel spread 2.2 rad > 2 (the catch's swing at 7-8 s)",
+    ("friction", 0.8): "hold 0.067 rad > 0.05, settling 5.5 s > 3, throttle spread 25.8 % "
+                       "> 25 (beta creeps to the request over 8 s)",
 }
 
 
