@@ -42,11 +42,12 @@ class _CompareTruth(RunObserver):
 @pytest.mark.slow
 @pytest.mark.parametrize("plant", ["mujoco", "double-track", "commonroad", "single-track"])
 def test_each_plants_logged_truth_is_its_accessors_bit_for_bit(plant):
-    """Over the approach, the activation and 2 s of drift (the sideslip grows past 0.2 rad
-    on every plant), with the plant's default sensor noise."""
+    """Over the approach, the activation and the drift's start (the sideslip grows past
+    0.2 rad on every plant by 8.5 s: CommonRoad's lagging rear lets go last, at ~7.2 s),
+    with the plant's default sensor noise."""
     check = _CompareTruth()
-    result = run_drift(load("paper-drift", ["duration_s=7"], plant=plant), observer=check)
-    assert check.samples == 700
+    result = run_drift(load("paper-drift", ["duration_s=8.5"], plant=plant), observer=check)
+    assert check.samples == 850
     assert result.metrics["activated_at_s"] is not None
     assert result.metrics["max_abs_sideslip_rad"] > 0.2
 
