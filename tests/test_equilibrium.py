@@ -5,11 +5,10 @@ import dataclasses
 import itertools
 import json
 import math
-import subprocess
-import sys
 
 import numpy as np
 import pytest
+from in_process import run_cli
 
 from controller.equilibrium import EquilibriumSolver, drift_equilibrium
 from controller.errors import ConfigError
@@ -101,11 +100,6 @@ def test_mirror_symmetry(solver):
 def test_out_of_range_input_raises(solver, v, beta):
     with pytest.raises(ConfigError):
         solver.solve(v, beta)
-
-
-def run_cli(*args):
-    return subprocess.run([sys.executable, "-m", "drift_testbed.cli", *args],
-                          capture_output=True, text=True, timeout=120)
 
 
 def test_cli_json():

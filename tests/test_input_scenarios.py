@@ -14,14 +14,13 @@ from __future__ import annotations
 import copy
 import dataclasses
 import math
-import subprocess
-import sys
 import typing
 from pathlib import Path
 
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from in_process import Completed, run_cli
 from plant_scope import registered_plant_specs
 
 from controller.errors import ConfigError
@@ -214,12 +213,7 @@ def test_a_model_is_a_registered_name_not_a_path():
 
 # --- files ---------------------------------------------------------------------------------
 
-def _run(*args) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "drift_testbed.cli", *args],
-                          capture_output=True, text=True, timeout=60)
-
-
-def _clean(out: subprocess.CompletedProcess, code: int = 2) -> str:
+def _clean(out: Completed, code: int = 2) -> str:
     assert out.returncode == code, out.stderr
     assert "Traceback" not in out.stderr
     lines = out.stderr.strip().splitlines()
@@ -238,15 +232,15 @@ def _clean(out: subprocess.CompletedProcess, code: int = 2) -> str:
 def test_files_that_are_not_scenarios(tmp_path, content, message):
     p = tmp_path / "s.toml"
     p.write_bytes(content)
-    err = _clean(_run("run", str(p), "--out", str(tmp_path / "out")))
+    err = _clean(run_cli("run", str(p), "--out", str(tmp_path / "out")))
     assert message in err and str(p) in err
     assert not (tmp_path / "out").exists()  # nothing written for a refused input
 
 
 def test_a_folder_or_missing_file_as_scenario(tmp_path):
-    assert "not found" in _clean(_run("run", str(tmp_path / "none.toml")))
+    assert "not found" in _clean(run_cli("run", str(tmp_path / "none.toml")))
     (tmp_path / "d.toml").mkdir()
-    assert "is a folder, not a scenario file" in _clean(_run("run", str(tmp_path / "d.toml")))
+    assert "is a folder, not a scenario file" in _clean(run_cli("run", str(tmp_path / "d.toml")))
 
 
 # --- the commands' own arguments -----------------------------------------------------------

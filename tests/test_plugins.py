@@ -203,12 +203,13 @@ def test_paper_drift_runs_to_its_end_with_the_outside_controller(plugin_env, tmp
 @pytest.mark.slow
 def test_the_outside_controller_is_scored_like_any_other(plugin_env, tmp_path):
     """`score --quick` on the outside controller and the outside plant: every study runs
-    and is counted by the one verdict (the toy-lqr's numbers are its own). The runs are
-    cut to 20 s (the first held request and the friction drop at 18 s): what is tested is
-    the counting."""
+    and is counted by the one verdict (the toy-lqr's numbers are its own). What is tested
+    is the counting, so the runs are cut to 7 s (past the activation at 5 s) with the
+    friction drop moved to 6.5 s, inside the run (a step after the end is refused)."""
     out = cli(plugin_env, "score", "--controller", "toy-lqr", "--quick", "--plants",
-              "toy-bicycle", "--samples", "1", "--drivers", "1", "--workers", "2",
-              "--set", "duration_s=20", "--out", str(tmp_path), "--quiet", timeout=1800)
+              "toy-bicycle", "--samples", "1", "--drivers", "1", "--workers", "1",
+              "--set", "duration_s=7", "--set", "plant.friction_step_time_s=6.5",
+              "--out", str(tmp_path), "--quiet", timeout=1800)
     assert out.returncode == 0, out.stderr
     card = json.loads((tmp_path / "scorecard.json").read_text())
     assert card["controller"] == "toy-lqr" and card["plants"] == ["toy-bicycle"]
@@ -286,10 +287,10 @@ def _collected(env) -> list[str]:
 @pytest.mark.slow
 def test_the_suite_collects_the_same_cases_with_an_outside_plant_installed(plugin_env):
     without = dict(plugin_env, PYTHONPATH=os.environ.get("PYTHONPATH", ""))
-    assert _collected(plugin_env) == _collected(without)
+    collected_without = _collected(without)
+    assert _collected(plugin_env) == collected_without
     # the opt-in variable adds the installed plant to the loops over registered plants
     opted_in = _collected(dict(plugin_env, DRIFT_TESTBED_TEST_PLUGINS="1"))
-    assert not any("toy-bicycle" in x for x in _collected(without)
-                   if "test_robustness" in x)
+    assert not any("toy-bicycle" in x for x in collected_without if "test_robustness" in x)
     assert any("toy-bicycle" in x for x in opted_in if "test_robustness" in x)
     assert any("plant[toy-bicycle]" in x for x in opted_in if "test_input_scenarios" in x)

@@ -1,9 +1,7 @@
 """Scenario files: loading, overrides and one-line errors for bad input."""
 
-import subprocess
-import sys
-
 import pytest
+from in_process import run_cli
 
 from controller.errors import ConfigError
 from drift_testbed import scenario as sc
@@ -65,11 +63,6 @@ def test_invalid_files_name_the_field(tmp_path, edit, field):
     with pytest.raises(ConfigError, match=field) as err:
         sc.load(str(p))
     assert str(p) in str(err.value)
-
-
-def run_cli(*args):
-    return subprocess.run([sys.executable, "-m", "drift_testbed.cli", *args],
-                          capture_output=True, text=True, timeout=300)
 
 
 @pytest.mark.parametrize("args", [

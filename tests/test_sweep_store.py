@@ -95,7 +95,7 @@ def test_a_resume_reruns_each_damaged_run_and_rebuilds_the_results(tmp_path, cap
     # 3.5 s on the nominal plant: activation at 3 s, so the rows have numbers to compare;
     # each run's figures too, so that every kind of stored file is damaged below
     args = ["sweep", str(SHORT), "--plant", "single-track", "--set", "duration_s=3.5",
-            "--vary", "friction=0.8:1.0:2", "--plots", "--workers", "2", "--quiet",
+            "--vary", "friction=0.8:1.0:2", "--plots", "--workers", "1", "--quiet",
             "--out", str(out)]
     assert cli.main(args) == 0
     capsys.readouterr()

@@ -267,11 +267,14 @@ def test_sweep_oracle_with_a_bad_vary_is_one_line_and_exit_2(capsys, tmp_path):
 
 @pytest.mark.slow
 def test_an_interrupted_score_resumes_without_redoing_finished_runs(tmp_path, capsys):
-    """The quick suite on the single-track plant (every run cut to 20 s), stopped after its
-    first runs, then run again: the second call reuses what the first stored, and a third
-    reuses everything and gives the same scorecard."""
+    """The quick suite on the single-track plant, stopped after its first runs, then run
+    again: the second call reuses what the first stored, and a third reuses everything and
+    gives the same scorecard. What is tested is the counting, so every run is cut to 6 s
+    (no drift: every cell still gets its verdict) with the friction drop moved to 5.5 s,
+    inside the run (a step after the end is refused)."""
     args = ["score", "--quick", "--plants", "single-track", "--samples", "1", "--drivers", "1",
-            "--set", "duration_s=20.0", "--workers", "2", "--quiet", "--out", str(tmp_path / "s")]
+            "--set", "duration_s=6.0", "--set", "plant.friction_step_time_s=5.5",
+            "--workers", "1", "--quiet", "--out", str(tmp_path / "s")]
     import drift_testbed.experiments.scorecard as scorecard
 
     real = scorecard.execute_tasks
