@@ -1,19 +1,15 @@
 """Paper Sec. IV-A through the command line: every initial state converges within 10 s."""
 
 import json
-import subprocess
-import sys
 
 import pytest
 
 
 @pytest.fixture(scope="module")
-def run_dir(tmp_path_factory):
-    out = tmp_path_factory.mktemp("nc")
-    p = subprocess.run([sys.executable, "-m", "drift_testbed.cli", "run", "nominal-convergence",
-                        "--out", str(out), "--quiet"], capture_output=True, text=True, timeout=900)
-    assert p.returncode == 0, p.stderr
-    return out
+def run_dir(cached_run):
+    # `drift-testbed run nominal-convergence`, in this process (cli.main): a fresh
+    # interpreter added only its imports
+    return cached_run("nominal-convergence")
 
 
 def test_all_initial_conditions_converge_within_10_s(run_dir):

@@ -198,10 +198,12 @@ def robustness_rows(tmp_path_factory):
 
     out = tmp_path_factory.mktemp("robustness")
     rows = {}
+    # one pool worker per sweep: a spawned worker costs ~2 s of imports, and the test
+    # session already runs on every core
     for name in ("friction", "mass"):
         values = ",".join(str(v) for n, v in ROBUSTNESS_SET if n == name)
         res = run_sweep(resolve("paper-drift"), [parse_vary(f"{name}={values}")], out / name,
-                        base_overrides=paper_drift_cut(), workers=2, plots=False,
+                        base_overrides=paper_drift_cut(), workers=1, plots=False,
                         sweep_plots=False)
         assert not res.lost
         for r in res.rows:
