@@ -30,7 +30,8 @@ def test_the_drift_transfers_to_another_plant(name, plant):
 # (docs/results/across-plants.md).
 @pytest.mark.slow
 @pytest.mark.xfail(strict=True, reason="CommonRoad: a throttle/steering limit cycle, not a "
-                   "steady drift (throttle spread 61 %, wheel 4.5 rad, settling 9.6 s)")
+                   "steady drift (paper-drift: throttle spread 77 %, wheel 5.1 rad, hold "
+                   "0.101 rad; -deep: 32 %, 4.1 rad, 0.059 rad; main d654cc5)")
 @pytest.mark.parametrize("name", ["paper-drift", "paper-drift-deep"])
 def test_commonroad_holds_a_steady_drift(name):
     verdict = _verdict(name, "commonroad")
