@@ -32,6 +32,7 @@ from controller.vehicle import MotorParams, VehicleParams
 from drift_testbed.plants.api import PlanarState, Plant, PlantCapabilities, WheelData
 from drift_testbed.plants.common import FrictionStep, finite_command
 from drift_testbed.plants.mujoco import stepping as cs
+from drift_testbed.plants.mujoco import wheels as cw
 from drift_testbed.plants.mujoco.params import MujocoPlantParams
 from drift_testbed.plants.mujoco.tyre import ContactCounter, TyreSchedule
 from drift_testbed.plants.mujoco.variants import CHASSIS, CORNERS, FRONT, REAR, build_model
@@ -148,6 +149,7 @@ class MujocoPlant(Plant):
         if self.params.tyre == "calibrated":
             self.tyre = TyreSchedule(m, self.data, self.rolling_radius_m)
         self._compiled = self._bind_steps()
+        self._compiled_wheels = self._bind_wheel_data()
         self._version = 0  # of the state: counts resets and steps (_kinematics)
         self._kinematics_key = None
         self.reset(PlanarState(speed_mps=0.0))
@@ -194,6 +196,14 @@ class MujocoPlant(Plant):
         self._snapshot_truth = steps.truth_rows(self._snapshots, self._cog_local,
                                                 np.zeros((SNAPSHOT_ROWS, 3)))
         return steps
+
+    def _bind_wheel_data(self) -> cw.CompiledWheelData | None:
+        """wheel_data() in C (None: no compiler or no MuJoCo headers: the Python runs)."""
+        try:
+            return cw.CompiledWheelData(self.model, self.data, self._scratch, self._hub_site,
+                                     self._spin_dof, self._geom_tyre, self._rolling_radius)
+        except (CompilerUnavailable, OSError, AttributeError):
+            return None  # the Python gives the same numbers, only slower
 
     # --- set-up -----------------------------------------------------------------
     def _settle(self) -> None:
@@ -477,6 +487,18 @@ class MujocoPlant(Plant):
         would refresh derived quantities (the actuator velocity the motor map reads
         on the next step) and so change the run.
         """
+        fast = self._compiled_wheels
+        if fast is None:
+            return self._wheel_data_python()
+        rows = fast()
+        return WheelData(
+            names=CORNERS, axles=("front", "front", "rear", "rear"),
+            slip_ratio=rows[cw.ROW_KAPPA], slip_angle_rad=rows[cw.ROW_ALPHA],
+            normal_load_n=rows[cw.ROW_LOAD], longitudinal_force_n=rows[cw.ROW_FX],
+            lateral_force_n=rows[cw.ROW_FY], in_contact=rows[cw.ROW_TOUCHING] != 0.0)
+
+    def _wheel_data_python(self) -> WheelData:
+        """wheel_data() in Python: the reference of the compiled one (wheels.py)."""
         m, src = self.model, self.data
         d = self._scratch
         for name in ("qpos", "qvel", "act", "ctrl", "qacc_warmstart", "xfrc_applied"):

@@ -50,8 +50,27 @@ N_IV = 12
 N_PTR = 12
 SNAPSHOT = 10  # per step with latency: qpos[3:7] (orientation), qvel[0:6]
 
-SOURCE = r"""
+# CPython's math.atan2 in C, for the C that must give what a Python formula gives
+PY_ATAN2 = r"""
 #include <math.h>
+
+/* CPython's math.atan2 (its special cases of NaN, infinities and zeros, else C's) */
+static double drift_py_atan2(double y, double x) {
+  const double pi = 3.14159265358979323846;
+  if (isnan(x) || isnan(y)) return NAN;
+  if (isinf(y)) {
+    if (isinf(x)) return copysign(copysign(1.0, x) == 1.0 ? pi * 0.25 : pi * 0.75, y);
+    return copysign(pi / 2, y);
+  }
+  if (isinf(x) || y == 0.0) {
+    if (copysign(1.0, x) == 1.0) return copysign(0.0, y);
+    return copysign(pi, y);
+  }
+  return atan2(y, x);
+}
+"""
+
+SOURCE = PY_ATAN2 + r"""
 
 typedef void (*drift_mj_step_fn)(const void*, void*);
 
@@ -159,21 +178,6 @@ CASADI_SYMBOL_EXPORT int drift_mujoco_steps(drift_mj_step_fn step, const void* m
 }
 
 typedef void (*drift_quat2mat_fn)(double*, const double*);
-
-/* CPython's math.atan2 (its special cases of NaN, infinities and zeros, else C's) */
-static double drift_py_atan2(double y, double x) {
-  const double pi = 3.14159265358979323846;
-  if (isnan(x) || isnan(y)) return NAN;
-  if (isinf(y)) {
-    if (isinf(x)) return copysign(copysign(1.0, x) == 1.0 ? pi * 0.25 : pi * 0.75, y);
-    return copysign(pi / 2, y);
-  }
-  if (isinf(x) || y == 0.0) {
-    if (copysign(1.0, x) == 1.0) return copysign(0.0, y);
-    return copysign(pi, y);
-  }
-  return atan2(y, x);
-}
 
 /* MujocoPlant._truth_rows of k snapshot rows: [V, beta, r] per row, with the same
    operations in the same order (MuJoCo's own mju_quat2Mat, rot^T v as its sums left to
