@@ -16,7 +16,10 @@ import json
 import math
 import os
 import secrets
+import zipfile
 from pathlib import Path
+
+import numpy as np
 
 # errno values of a disk or folder the user can do something about; an OSError with one
 # of these while writing or reading the user's files is reported as theirs (cli)
@@ -52,6 +55,23 @@ def is_user_os_error(exc: BaseException) -> bool:
     return isinstance(exc, OSError) and exc.errno in USER_ERRNOS
 
 
+# states.npz's deflate level: 1 rather than zlib's default 6 (np.savez_compressed's). On
+# paper-drift's states.npz (MuJoCo) it is 37 % faster (60 against 95 ms) and the file no
+# larger (1.773 against 1.782 MB): the float arrays gain little at any level (qpos 7 %,
+# the plans 18 %), the few that compress well (plan times, the time column) as much at 1
+NPZ_DEFLATE_LEVEL = 1
+
+
+def write_npz(fh, arrays: dict) -> None:
+    """np.savez_compressed(fh, **arrays) at NPZ_DEFLATE_LEVEL: the same members, each
+    numpy's .npy bytes (np.load reads it as any .npz); no pickled objects."""
+    with zipfile.ZipFile(fh, "w", compression=zipfile.ZIP_DEFLATED,
+                         compresslevel=NPZ_DEFLATE_LEVEL) as zf:
+        for key, value in arrays.items():
+            with zf.open(f"{key}.npy", "w", force_zip64=True) as member:  # as numpy does
+                np.lib.format.write_array(member, np.asanyarray(value), allow_pickle=False)
+
+
 def fsync_dir(folder: Path) -> None:
     """Make renames and removals in `folder` durable (a no-op where folders cannot be
     opened, e.g. on Windows)."""
@@ -73,10 +93,11 @@ def fsync_file(path: Path) -> None:
 
 
 @contextlib.contextmanager
-def atomic_path(path: Path):
+def atomic_path(path: Path, durable: bool = True):
     """A temporary path next to `path` to write; on success it is flushed and renamed to
     `path`, on any error removed (the old `path`, if any, is left as it was). OSError
-    becomes OutputError naming `path`."""
+    becomes OutputError naming `path`. durable=False: renamed without the flushes (fsync),
+    for a folder that is thrown away (run_folder.RunFolderWriter)."""
     path = Path(path)
     tmp = path.parent / f".{path.name}.{secrets.token_hex(6)}.tmp"
     try:
@@ -87,9 +108,11 @@ def atomic_path(path: Path):
         raise OutputError(path, describe_os_error(exc)) from exc
     try:
         yield tmp
-        fsync_file(tmp)
+        if durable:
+            fsync_file(tmp)
         os.replace(tmp, path)
-        fsync_dir(path.parent)
+        if durable:
+            fsync_dir(path.parent)
     except OSError as exc:
         _remove(tmp)
         raise OutputError(path, describe_os_error(exc)) from exc

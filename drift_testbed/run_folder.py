@@ -98,12 +98,13 @@ def _old_record_complete(out: Path) -> bool:
         return False
 
 
-def _remove_marker(out: Path) -> None:
+def _remove_marker(out: Path, durable: bool = True) -> None:
     try:
         (out / MARKER).unlink()
     except FileNotFoundError:
         return
-    fsync_dir(out)
+    if durable:
+        fsync_dir(out)
 
 
 # --- writing a folder in place (run, drive, convergence) -------------------------------------
@@ -121,10 +122,14 @@ class RunFolderWriter:
     The first Ctrl-C / SIGTERM while the block runs is held until the folder is
     finished (sim.interrupt.deferred_interrupts). An error (OSError: OutputError naming
     the file and what was kept) keeps the files finished so far, marked incomplete.
+
+    durable=False skips the flushes to the disk (fsync) and nothing else: for a folder
+    that is read back and thrown away (a sweep worker's, whose files the parent stores
+    with write_run_folder, flushed); the order of the renames and complete.json is kept.
     """
 
-    def __init__(self, out: Path, kind: str):
-        self.out, self.kind = Path(out), kind
+    def __init__(self, out: Path, kind: str, durable: bool = True):
+        self.out, self.kind, self.durable = Path(out), kind, durable
         self.stage: Path | None = None
         self.staged: list[str] = []  # finished files, in the order written
         self.current: str | None = None  # the file being written (for error messages)
@@ -152,7 +157,8 @@ class RunFolderWriter:
         self.current = name
         path = self.stage / name
         yield path
-        fsync_file(path)
+        if self.durable:
+            fsync_file(path)
         self.staged.append(name)
         self.current = None
 
@@ -181,7 +187,8 @@ class RunFolderWriter:
             raise
         for name in sorted(set(os.listdir(self.stage)) - before):
             if not name.startswith(".") and (self.stage / name).is_file():
-                fsync_file(self.stage / name)
+                if self.durable:
+                    fsync_file(self.stage / name)
                 self.staged.append(name)
 
     def write_bytes(self, name: str, blob: bytes) -> None:
@@ -193,17 +200,18 @@ class RunFolderWriter:
         files = {name: digest(self.stage / name) for name in self.staged}
         self._commit()
         self.current = MARKER
-        with atomic_path(self.out / MARKER) as tmp:
+        with atomic_path(self.out / MARKER, durable=self.durable) as tmp:
             tmp.write_text(json_text(_record(self.kind, termination, files, **extra)))
         self.current = None
         self.finished = True
 
     def _commit(self) -> None:
-        _remove_marker(self.out)
+        _remove_marker(self.out, self.durable)
         for name in self.staged:
             self.current = name
             os.replace(self.stage / name, self.out / name)
-        fsync_dir(self.out)
+        if self.durable:
+            fsync_dir(self.out)
 
     def _kept_text(self, kept: list[str], previous_complete: bool = False) -> str:
         if kept:

@@ -12,7 +12,6 @@ import os
 import shutil
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from controller.errors import ConfigError
@@ -169,7 +168,7 @@ def _no_space(*args, **kwargs):
 
 def test_a_full_disk_says_what_failed_and_what_was_kept(tmp_path, capsys, monkeypatch):
     out = tmp_path / "run"
-    monkeypatch.setattr(np, "savez_compressed", _no_space)  # states.npz: the disk is full
+    monkeypatch.setattr("drift_testbed.runs.drift.write_npz", _no_space)  # states.npz: full disk
     assert exit_code([*RUN, "--out", str(out)]) == 1
     err = capsys.readouterr().err.strip()
     assert err.splitlines()[-1] == (

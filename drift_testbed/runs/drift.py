@@ -18,7 +18,7 @@ from drift_testbed.controllers.registry import build_controller
 from drift_testbed.drivers import ScriptedDriver
 from drift_testbed.events import Termination
 from drift_testbed.folder_lock import lock_output_folder
-from drift_testbed.outputs import json_text
+from drift_testbed.outputs import json_text, write_npz
 from drift_testbed.plants.api import PlanarState
 from drift_testbed.run_folder import RunFolderWriter
 from drift_testbed.scenario import Scenario, load
@@ -98,10 +98,12 @@ def run_health(metrics: dict) -> tuple[int, str | None]:
 
 
 def write_drift_outputs(out: Path, scenario: Scenario, result: DriftResult,
-                        plots: bool = True, extra_files: dict[str, bytes] | None = None) -> None:
+                        plots: bool = True, extra_files: dict[str, bytes] | None = None,
+                        durable: bool = True) -> None:
     """timeseries.csv, metrics.json, states.npz, plant.json, `extra_files` (a drive's
     drive.toml) and (unless plots=False) the figures, as a complete run folder
-    (drift_testbed.run_folder: each file renamed into place, complete.json last)."""
+    (drift_testbed.run_folder: each file renamed into place, complete.json last;
+    durable=False: without the flushes to the disk, for a folder read back and removed)."""
     rec = result.recorder
     arrays = {"time_s": rec.column("time_s"), "x_m": rec.column("x_m"),
               "y_m": rec.column("y_m"), "heading_rad": rec.column("heading_rad"),
@@ -111,13 +113,13 @@ def write_drift_outputs(out: Path, scenario: Scenario, result: DriftResult,
         arrays["qpos"] = result.qpos
         arrays["model_name"] = np.array(model)
     arrays.update(result.archive or {})
-    with RunFolderWriter(out, "drift") as w:
+    with RunFolderWriter(out, "drift", durable=durable) as w:
         with w.file("timeseries.csv") as path:
             rec.write_csv(path)
         for name, blob in (extra_files or {}).items():
             w.write_bytes(name, blob)
         with w.file("states.npz") as path, open(path, "wb") as fh:
-            np.savez_compressed(fh, **arrays)
+            write_npz(fh, arrays)
         # what a replay needs to rebuild the run's own car (drift_testbed.plants.make_plant)
         w.write_bytes("plant.json", (json.dumps(plant_record(scenario), indent=1)
                                      + "\n").encode())

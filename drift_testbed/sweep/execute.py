@@ -53,7 +53,9 @@ def execute_run(task: dict) -> dict:
                 # Ctrl-C reached the worker: this run is unfinished and must not be kept.
                 out["interrupted"] = True
                 return out
-            write_drift_outputs(tmp / "out", sc, result, plots=task["plots"])
+            # not flushed (7 fsyncs, ~30 ms a run here): the folder is read back below and
+            # removed; the parent stores the files flushed (run_folder.write_run_folder)
+            write_drift_outputs(tmp / "out", sc, result, plots=task["plots"], durable=False)
             metrics = result.metrics
         except Exception as exc:  # noqa: BLE001 - a failing run is a result, not a crash
             out["error"] = f"{type(exc).__name__}: {exc}".splitlines()[0][:300]
