@@ -262,3 +262,20 @@ class ScalarFunction(BufferedFunction):
         self._in[:] = values
         self._eval()
         return float(self._out[0])
+
+
+def buffered_call(function: ca.Function, compiled: bool, interpreted: ca.Function | None = None):
+    """(call, inputs, outputs) of `function` on buffers (lists of numpy arrays, as
+    BufferedFunction's): its generated C in a library named for it (cached) when
+    `compiled` and a compiler is there, else CasADi's virtual machine on `interpreted`
+    (default: `function`; the same arguments). The generated C performs the machine's
+    operations in its order: the same bits (the callers' tests check theirs:
+    tests/test_fast_paths_loop.py, tests/test_fast_paths_archive.py)."""
+    if compiled:
+        try:
+            f = CompiledLibrary([function], function.name()).functions[function.name()]
+            return f, list(f.inputs.values()), list(f.outputs.values())
+        except CompilerUnavailable:
+            pass  # the virtual machine: the same numbers, slower
+    f = BufferedFunction(function if interpreted is None else interpreted)
+    return f, f.inputs, f.outputs

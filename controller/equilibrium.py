@@ -20,7 +20,7 @@ import casadi as ca
 import numpy as np
 from scipy.optimize import root
 
-from controller.compiled import BufferedFunction, CompiledLibrary, CompilerUnavailable
+from controller.compiled import BufferedFunction, buffered_call
 from controller.errors import ConfigError
 from controller.model import NU, NX, planar_dynamics, velocity_form_ode
 from controller.vehicle import VehicleParams
@@ -218,17 +218,11 @@ class EquilibriumSolver:
         virtual machine's operations in its order: the same bits
         (tests/test_fast_paths_loop.py)."""
         mapped = self._res.map(n)
-        if self._compiled:
-            ins = mapped.mx_in()
-            named = ca.Function("equilibrium_screen", ins, mapped.call(ins))
-            try:
-                f = CompiledLibrary([named], "equilibrium_screen").functions[
-                    "equilibrium_screen"]
-                return f, list(f.inputs.values()), list(f.outputs.values())
-            except CompilerUnavailable:
-                pass  # the virtual machine: the same numbers, slower
-        f = BufferedFunction(mapped)
-        return f, f.inputs, f.outputs
+        if not self._compiled:
+            return buffered_call(mapped, compiled=False)
+        ins = mapped.mx_in()  # named, for the library
+        return buffered_call(ca.Function("equilibrium_screen", ins, mapped.call(ins)),
+                             compiled=True, interpreted=mapped)
 
     def _newton(self, z0: np.ndarray, sp: np.ndarray) -> np.ndarray | None:
         """A root of the residual from z0 = [r, delta, F_xr], or None."""

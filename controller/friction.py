@@ -28,7 +28,7 @@ import math
 import casadi as ca
 import numpy as np
 
-from controller.compiled import BufferedFunction
+from controller.compiled import buffered_call
 from controller.floats import clip, hypot
 from controller.model import NU, NX, front_lateral_force, rear_axle_capacity, slip_angles
 from controller.ocp import ND, NP, interval_step_function
@@ -145,10 +145,12 @@ class FrictionEstimatorSettings:
 
 
 def make_friction_estimator(settings: FrictionEstimatorSettings, vehicle: VehicleParams,
-                            sample_time_s: float):
-    """The estimator `settings.method` names (both have update(), hold(), reset())."""
-    cls = LateralFrictionEstimator if settings.method == "lateral" else FrictionEstimator
-    return cls(settings, vehicle, sample_time_s)
+                            sample_time_s: float, compiled: bool = False):
+    """The estimator `settings.method` names (both have update(), hold(), reset());
+    compiled: the lateral estimate's prediction as C (LateralFrictionEstimator)."""
+    if settings.method == "lateral":
+        return LateralFrictionEstimator(settings, vehicle, sample_time_s, compiled)
+    return FrictionEstimator(settings, vehicle, sample_time_s)
 
 
 class FrictionEstimator:
@@ -258,7 +260,10 @@ class LateralFrictionEstimator:
     """
 
     def __init__(self, settings: FrictionEstimatorSettings, vehicle: VehicleParams,
-                 sample_time_s: float):
+                 sample_time_s: float, compiled: bool = False):
+        """compiled: the prediction as C (one small library per vehicle and sample time,
+        cached), as the controller asks when its NMPC is compiled; else CasADi's virtual
+        machine, with the same numbers (tests/test_fast_paths_archive.py)."""
         self.settings = settings
         self.vehicle = vehicle
         self.sample_time_s = ts = sample_time_s
@@ -267,10 +272,10 @@ class LateralFrictionEstimator:
         beta = step(xi, ca.DM.zeros(NU), ca.vertcat(ca.DM.zeros(ND), mu, mu, 0.0), ts)[1]
         self._predict_function = ca.Function("lateral_friction_prediction", [xi, mu],
                                              [beta, ca.jacobian(beta, mu)])
-        # on buffers: the same Function, ~20 us a sliding sample instead of ~90 us
-        self._predict = BufferedFunction(self._predict_function)
-        self._xi, self._mu_in = self._predict.inputs
-        self._beta_pred, self._beta_sens = self._predict.outputs
+        # on buffers: the same Function, ~20 us a sliding sample instead of ~90 us on the
+        # virtual machine; compiled, ~2 us
+        self._predict, (self._xi, self._mu_in), (self._beta_pred, self._beta_sens) = (
+            buffered_call(self._predict_function, compiled))
         # Python floats, not numpy 2-vectors, for the per-sample arithmetic below (the
         # same operations in the same order; tests/test_fast_paths.py pins them)
         self._steady_gain = min(1.0, ts / STEADINESS_FILTER_S)

@@ -1,6 +1,7 @@
 """Round 5's fast paths (docs/performance.md): the state archive's wheel data in C
-against the Python, states.npz at deflate level 1 against np.savez_compressed, and a
-sweep worker's unflushed folder against the flushed one."""
+against the Python, states.npz at deflate level 1 against np.savez_compressed, a sweep
+worker's unflushed folder against the flushed one, and the lateral friction estimate's
+compiled prediction against CasADi's virtual machine."""
 
 from __future__ import annotations
 
@@ -13,6 +14,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from controller.compiled import BufferedFunction, CompiledFunction
+from controller.equilibrium import drift_equilibrium
+from controller.friction import FrictionEstimatorSettings, LateralFrictionEstimator
+from controller.vehicle import VehicleParams
 from drift_testbed.outputs import write_npz
 from drift_testbed.plants.api import PlanarState
 from drift_testbed.plants.mujoco.plant import MujocoPlant
@@ -152,3 +157,76 @@ def test_a_run_folder_written_without_fsync_is_the_same_folder(tmp_path, monkeyp
         open_run_folder(tmp_path / str(durable), "score")
     records = [json.loads((tmp_path / d / MARKER).read_text()) for d in ("True", "False")]
     assert records[0] == records[1]
+
+
+# --- the lateral friction estimate's prediction compiled -------------------------------------
+
+def _estimators(vehicle: VehicleParams):
+    settings = FrictionEstimatorSettings(friction_adaptation=True, method="lateral")
+    fast = LateralFrictionEstimator(settings, vehicle, 0.01, compiled=True)
+    slow = LateralFrictionEstimator(settings, vehicle, 0.01)
+    if not isinstance(fast._predict, CompiledFunction):
+        pytest.skip("no C compiler: only the virtual machine exists")
+    assert isinstance(slow._predict, BufferedFunction)
+    return fast, slow
+
+
+@pytest.mark.parametrize("vehicle", [VehicleParams(), VehicleParams(mass_kg=1700.0)],
+                         ids=["paper", "heavier"])
+def test_the_compiled_friction_prediction_is_the_virtual_machines_bit_for_bit(vehicle):
+    """The predicted sideslip and its sensitivity to mu, on 4000 states across and
+    beyond the envelope (slides both ways, backwards, standing, extreme mu): the C
+    gives the virtual machine's every bit."""
+    fast, slow = _estimators(vehicle)
+    rng = np.random.default_rng(11)
+    n = 4000
+    xi = np.column_stack([rng.uniform(-5.0, 40.0, n), rng.uniform(-1.5, 1.5, n),
+                          rng.uniform(-4.0, 4.0, n), rng.uniform(-0.7, 0.7, n),
+                          rng.uniform(-10.0, 110.0, n)])
+    xi[:20, 0] = 0.0  # standing
+    mu = rng.uniform(0.05, 2.0, n)
+    differ = 0
+    for row, m in zip(xi, mu, strict=True):
+        for est in (fast, slow):
+            est._xi[:] = row
+            est._mu_in[0] = m
+            est._predict()
+        got = (fast._beta_pred.tobytes(), fast._beta_sens.tobytes())
+        differ += got != (slow._beta_pred.tobytes(), slow._beta_sens.tobytes())
+    assert differ == 0
+    assert np.isfinite(fast._beta_pred).all()
+
+
+def test_the_estimate_with_the_compiled_prediction_moves_as_the_interpreted_one():
+    """A slide held near the paper car's drift equilibrium on a road of mu 0.8 (the
+    measured sideslip: the model's prediction at 0.8, pulled back towards the
+    equilibrium, with noise): both estimators learn and move the estimate, and every
+    sample's mu, floor and filter states are the same bits."""
+    vehicle = VehicleParams()
+    fast, slow = _estimators(vehicle)
+    eq = np.array(drift_equilibrium(17.0, -0.30, vehicle).state)
+    steer, throttle = float(eq[3]), float(eq[4])
+    rng = np.random.default_rng(4)
+    beta, learnt = float(eq[1]), 0
+    for k in range(400):
+        y = np.array([eq[0], beta, eq[2]]) + rng.normal(0.0, [0.02, 0.004, 0.01])
+        got, want = fast.update(y), slow.update(y)
+        assert _float_bits(got) == _float_bits(want), k
+        for name in ("mu", "floor", "_error", "_sens", "_beta_rate", "learning"):
+            assert _float_bits(getattr(fast, name)) == _float_bits(getattr(slow, name)), name
+        learnt += fast.learning
+        for est in (fast, slow):
+            est.hold(y, steer, throttle)
+        slow._xi[:] = (*y, steer, throttle)  # the road's answer (slow's buffers: reset
+        slow._mu_in[0] = 0.8                 # by its next update)
+        slow._predict()
+        beta = float(slow._beta_pred[0]) + 0.1 * (eq[1] - float(slow._beta_pred[0]))
+    assert learnt > 100 and fast.mu < 0.98  # it learnt and moved (to 0.963)
+
+
+def _float_bits(value):
+    if isinstance(value, bool):
+        return value
+    if isinstance(value, tuple):
+        return tuple(_float_bits(v) for v in value)
+    return float(value).hex()

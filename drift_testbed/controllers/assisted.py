@@ -61,7 +61,8 @@ class AssistedDriftController(Controller):
         self.nmpc = RtiNmpc(nmpc_settings, vehicle)
         settings = estimator_settings or FrictionEstimatorSettings()
         # runs in every mode, so that the estimate has seen the approach at activation
-        self.friction = (make_friction_estimator(settings, vehicle, self.sample_time_s)
+        self.friction = (make_friction_estimator(settings, vehicle, self.sample_time_s,
+                                                 compiled=nmpc_settings.jit)
                          if settings.friction_adaptation else None)
         self.cmds = CommandIntegrator(nmpc_settings, 0.0, 0.0)
         self._anchor_time_s = nmpc_settings.throttle_variation_filter_time_s
