@@ -21,7 +21,14 @@ import dataclasses
 import casadi as ca
 import numpy as np
 
-from controller.model import NU, NX, front_slip_angle, ode_function_with_friction, rk4_step
+from controller.model import (
+    MIN_SPEED_MPS,
+    NU,
+    NX,
+    front_slip_angle,
+    ode_function_with_friction,
+    rk4_step,
+)
 from controller.tyre import saturation_slip_tangent
 from controller.vehicle import VehicleParams
 
@@ -87,7 +94,7 @@ def yaw_rate_excess(xi, mu, vp: VehicleParams, ratio: float):
     for 1.5 s, the throttle cycling 0-86 %). On a wet road the bound is therefore loose,
     which costs nothing: the estimate's own model change does the work there.
     """
-    v = ca.fmax(xi[0], 1.0)
+    v = ca.fmax(xi[0], MIN_SPEED_MPS)
     grip = ca.fmax(0.5 * (mu[0] + mu[1]), vp.friction_coefficient)
     bound = ratio * grip * vp.gravity_mps2 / v
     return ca.fmax(0.0, ca.fabs(xi[2]) - bound)
@@ -137,17 +144,13 @@ class Ocp:
     front_slip_fraction: float
     max_sideslip_rate: float  # rad/s, where the sideslip-rate soft limit starts
     yaw_rate_ratio: float  # the yaw-rate soft limit starts at this x mu g / V
-    yaw_rate_max_interval_s: float  # it applies to the stages no longer than this
-
-    def yaw_rate_on(self, dt):
-        """1 on the stages the yaw-rate limit applies to (the first nmpc.yaw_rate_horizon_s
-        of the plan: dt_k grows along the grid), else 0; dt a number or a symbol.
-
-        Why not the whole plan: a held drift's small sideslip corrections are planned at
-        the horizon's end, through a yaw rate there that the limit then priced: the plan
-        postponed them for good (a steady 0.02 rad offset on the single-track car, which
-        is the model). The over-rotation the limit is for happens within 0.5 s."""
-        return ca.if_else(dt <= self.yaw_rate_max_interval_s, 1.0, 0.0)
+    # per stage, 1 where the yaw-rate limit applies (the stages that start within
+    # nmpc.yaw_rate_horizon_s), else 0: an input of the stage functions, like dt_k.
+    # Why not the whole plan: a held drift's small sideslip corrections are planned at
+    # the horizon's end, through a yaw rate there that the limit then priced: the plan
+    # postponed them for good (a steady 0.02 rad offset on the single-track car, which
+    # is the model). The over-rotation the limit is for happens within 0.5 s.
+    yaw_rate_on: np.ndarray  # shape (N,)
 
     @property
     def n(self) -> int:
@@ -157,20 +160,21 @@ class Ocp:
     def node_times_s(self) -> np.ndarray:
         return np.concatenate([[0.0], np.cumsum(self.interval_s)])
 
-    def residual(self, xi, u, ref, p, dt):
-        """h at one stage of length dt (see residual())."""
+    def residual(self, xi, u, ref, p, yaw_rate_on):
+        """h at one stage (see residual()); yaw_rate_on: that stage's entry of
+        self.yaw_rate_on (a number or a symbol)."""
         return residual(xi, u, ref, p, self.vehicle, self.front_slip_fraction,
-                        self.max_sideslip_rate, self.yaw_rate_ratio, self.yaw_rate_on(dt))
+                        self.max_sideslip_rate, self.yaw_rate_ratio, yaw_rate_on)
 
     def objective(self, X, U, ref, p):
         """The cost of a trajectory X (NX, N+1), U (NU, N): the NLP objective."""
         x, u = ca.SX.sym("x", NX), ca.SX.sym("u", NU)
-        r, pp, dt = ca.SX.sym("ref", NREF), ca.SX.sym("p", NP), ca.SX.sym("dt")
-        h = self.residual(x, u, r, pp, dt)
-        stage = ca.Function("stage_cost", [x, u, r, pp, dt],
+        r, pp, on = ca.SX.sym("ref", NREF), ca.SX.sym("p", NP), ca.SX.sym("yaw_rate_on")
+        h = self.residual(x, u, r, pp, on)
+        stage = ca.Function("stage_cost", [x, u, r, pp, on],
                             [ca.dot(ca.DM(self.stage_weights), h**2)])
         costs = stage.map(self.n)(X[:, :self.n], U, ca.repmat(ref, 1, self.n),
-                                  ca.repmat(p, 1, self.n), ca.DM(self.interval_s).T)
+                                  ca.repmat(p, 1, self.n), ca.DM(self.yaw_rate_on).T)
         terminal = ca.dot(ca.DM(self.terminal_weights), terminal_residual(X[:, self.n], ref) ** 2)
         return 0.5 * (ca.dot(ca.DM(self.interval_s), costs.T) + terminal)
 
@@ -225,8 +229,6 @@ def build_ocp(settings, vehicle: VehicleParams) -> Ocp:
     w, w_n = weights(s)
     interval_s = shooting_intervals_s(s.sample_time_s, s.horizon_steps, n)
     starts = np.concatenate([[0.0], np.cumsum(interval_s)[:-1]])
-    # the longest interval that starts inside the limit's horizon (all: a uniform grid)
-    yaw_dt = float(np.max(interval_s[starts < s.yaw_rate_horizon_s - 1e-12], initial=0.0))
     return Ocp(
         interval_s=interval_s,
         stage_weights=w, terminal_weights=w_n,
@@ -239,5 +241,5 @@ def build_ocp(settings, vehicle: VehicleParams) -> Ocp:
         front_slip_fraction=s.front_slip_limit_fraction,
         max_sideslip_rate=s.max_sideslip_rate_radps,
         yaw_rate_ratio=s.max_yaw_rate_ratio,
-        yaw_rate_max_interval_s=yaw_dt * (1 + 1e-9),
+        yaw_rate_on=(starts < s.yaw_rate_horizon_s - 1e-12).astype(float),
     )

@@ -68,9 +68,10 @@ class RtiFunctions:
         ocp = self.ocp
         x, u = ca.SX.sym("x", NX), ca.SX.sym("u", NU)
         p, dt, ref = ca.SX.sym("p", NP), ca.SX.sym("dt"), ca.SX.sym("ref", NREF)
+        on = ca.SX.sym("yaw_rate_on")  # the stage's entry of ocp.yaw_rate_on
         xu = ca.vertcat(x, u)
         xn = ocp.step(x, u, p, dt)
-        h = ocp.residual(x, u, ref, p, dt)
+        h = ocp.residual(x, u, ref, p, on)
         h_n = terminal_residual(x, ref)
         w, w_n = ocp.stage_weights, ocp.terminal_weights
         grad = dt * ca.mtimes(ca.jacobian(h, xu).T, ca.DM(w) * h)
@@ -80,7 +81,7 @@ class RtiFunctions:
         d_xu = ca.DM(np.concatenate([STATE_SCALE, INPUT_SCALE]))
         jac_nl = jac_nl @ ca.diag(d_xu)
         hess_nl = dt * ca.mtimes([jac_nl.T, ca.diag(ca.DM(w[nonlinear])), jac_nl])
-        self._stage = ca.Function("rti_stage", [x, u, p, dt, ref],
+        self._stage = ca.Function("rti_stage", [x, u, p, dt, ref, on],
                                   [xn, ca.jacobian(xn, x), ca.jacobian(xn, u), grad, hess_nl])
         self._terminal_gradient = ca.Function("rti_terminal", [x, ref], [
             ca.mtimes(ca.jacobian(h_n, x).T, ca.DM(w_n) * h_n)])
@@ -109,7 +110,8 @@ class RtiFunctions:
         X, U = ca.MX.sym("X", NX, n + 1), ca.MX.sym("U", NU, n)
         ref, p = ca.MX.sym("ref", NREF), ca.MX.sym("p", NP)
         xn, a_all, b_all, g_all, h_all = self._stage.map(n, "serial")(
-            X[:, :n], U, ca.repmat(p, 1, n), ca.DM(ocp.interval_s).T, ca.repmat(ref, 1, n))
+            X[:, :n], U, ca.repmat(p, 1, n), ca.DM(ocp.interval_s).T, ca.repmat(ref, 1, n),
+            ca.DM(ocp.yaw_rate_on).T)
         hess = self._hessian(h_all)
         self.a_sparsity, a = self._constraint_matrix(a_all, b_all)
         rhs = -ca.vec(ca.diag(ca.DM(1.0 / STATE_SCALE)) @ (xn - X[:, 1:]))

@@ -89,12 +89,12 @@ def test_front_slip_limit_gives_a_per_stage_gauss_newton_hessian():
     _, _, g, _, _, cost, h = f.prepare(X, U, np.array([20.0, -0.43]), p)
     # J^T W J of the whole residual, per stage, in the scaled variables
     x, u = ca.SX.sym("x", NX), ca.SX.sym("u", NU)
-    dt_sym = ca.SX.sym("dt")
-    res = nmpc.ocp.residual(x, u, np.array([20.0, -0.43]), p, dt_sym)
-    jac = ca.Function("j", [x, u, dt_sym], [ca.jacobian(res, ca.vertcat(x, u))])
+    on = ca.SX.sym("yaw_rate_on")
+    res = nmpc.ocp.residual(x, u, np.array([20.0, -0.43]), p, on)
+    jac = ca.Function("j", [x, u, on], [ca.jacobian(res, ca.vertcat(x, u))])
     dense = np.zeros((f.nw, f.nw))
     for k, dt in enumerate(nmpc.ocp.interval_s):
-        j = np.asarray(jac(X[:, k], U[:, k], dt))
+        j = np.asarray(jac(X[:, k], U[:, k], nmpc.ocp.yaw_rate_on[k]))
         o = k * (NX + NU)
         dense[o:o + NX + NU, o:o + NX + NU] = dt * j.T @ np.diag(nmpc.ocp.stage_weights) @ j
     jt = np.asarray(ca.DM(ca.jacobian(ca.vertcat(x[0] - 20.0, x[1] + 0.43), x)).full())
@@ -176,3 +176,11 @@ def test_qp_dynamics_are_the_jacobians_of_the_step():
         qp_b = a[rows, k * st + NX:(k + 1) * st] * sx[:, None] / su[None, :]
         np.testing.assert_allclose(np.hstack([qp_a, qp_b]), fd, atol=1e-6)
         np.testing.assert_array_equal(a[rows, (k + 1) * st:(k + 1) * st + NX], -np.eye(NX))
+
+
+@pytest.mark.parametrize("intervals", [20, 80])  # the default grid and the uniform one
+def test_yaw_rate_limit_covers_the_stages_that_start_within_its_horizon(intervals):
+    ocp = build_ocp(NmpcSettings(shooting_intervals=intervals), VehicleParams())
+    starts = ocp.node_times_s[:-1]
+    np.testing.assert_array_equal(ocp.yaw_rate_on, (starts < 0.4 - 1e-12).astype(float))
+    assert 0 < ocp.yaw_rate_on.sum() < intervals  # neither none nor the whole plan
