@@ -225,6 +225,14 @@ def _alive(pid: int) -> bool:
     return state != "Z"  # a zombie has exited (and waits for init to reap it)
 
 
+def _still_alive_after(pids: list[int], seconds: float) -> list[int]:
+    """The pids that have not exited within `seconds` (polled: most exit in a fraction)."""
+    deadline = time.monotonic() + seconds
+    while (alive := [k for k in pids if _alive(k)]) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    return alive
+
+
 @pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc (Linux)")
 def test_a_sigkilled_sweep_leaves_no_worker_running(tmp_path):
     out = tmp_path / "sweep"
@@ -245,8 +253,7 @@ def test_a_sigkilled_sweep_leaves_no_worker_running(tmp_path):
         helpers = _children(p.pid)  # the workers and multiprocessing's resource tracker
         p.kill()
         p.wait(timeout=60)
-        time.sleep(5.0)
-        assert [k for k in helpers if _alive(k)] == []
+        assert _still_alive_after(helpers, 5.0) == []
     finally:
         if p.poll() is None:
             p.kill()
@@ -365,8 +372,8 @@ def test_sigterm_stops_a_sweep_like_ctrl_c(tmp_path):
     assert p.returncode == 143, err
     assert "interrupted: 0/2 runs finished and kept" in err
     assert (out / "results.csv").is_file() and (out / "summary.json").is_file()
-    time.sleep(5.0)  # multiprocessing's resource tracker ends once the sweep has
-    assert [(k, _cmdline(k)) for k in helpers if _alive(k)] == []
+    # polled: multiprocessing's resource tracker ends only once the sweep has exited
+    assert [(k, _cmdline(k)) for k in _still_alive_after(helpers, 5.0)] == []
 
 
 def _cmdline(pid: int) -> bytes:

@@ -78,6 +78,19 @@ def test_unreachable_scheduler_is_one_line_exit_2(tmp_path, capsys):
     assert rc == 2 and "cannot connect" in err and err.count("\n") == 1
 
 
+def test_the_refusal_check_lets_a_listening_address_through():
+    import socket
+
+    import drift_testbed.sweep.execute as execute
+
+    with socket.create_server(("127.0.0.1", 0)) as server:
+        port = server.getsockname()[1]
+        execute._refuse_if_nothing_listens(f"tcp://127.0.0.1:{port}")  # no error
+        execute._refuse_if_nothing_listens(f"127.0.0.1:{port}")
+    with pytest.raises(ConfigError, match="connection refused"):
+        execute._refuse_if_nothing_listens(f"127.0.0.1:{port}")
+
+
 def test_a_scheduler_without_workers_is_refused_not_waited_on(tmp_path, capsys, monkeypatch):
     distributed = pytest.importorskip("distributed")
     import drift_testbed.sweep.execute as execute

@@ -13,6 +13,7 @@ import contextlib
 import multiprocessing as mp
 import os
 import signal
+import socket
 import sys
 import tempfile
 import threading
@@ -241,11 +242,36 @@ def _connect(client_class, address: str):
     raise ConfigError(f"--scheduler {address}: cannot connect ({exc})")
 
 
+def _refuse_if_nothing_listens(address: str) -> None:
+    """ConfigError at once where a tcp:// address refuses the connection. Dask's Client
+    retries a refused address until its own timeout (10 s) before it says so: a wait that
+    tells a user who mistyped the port nothing. Anything else (no answer, a name that does
+    not resolve, another protocol) is left to _connect and its bounded wait."""
+    scheme, sep, rest = address.partition("://")
+    if sep and scheme != "tcp":
+        return
+    host, _, port = (rest if sep else address).rpartition(":")
+    try:
+        port_number = int(port)
+    except ValueError:
+        return
+    try:
+        with socket.create_connection((host.strip("[]") or "127.0.0.1", port_number),
+                                      timeout=CONNECT_WAIT_S):
+            pass
+    except ConnectionRefusedError:
+        raise ConfigError(f"--scheduler {address}: cannot connect (connection refused: "
+                          "nothing listens at that address)") from None
+    except OSError:
+        return
+
+
 def dask_results(tasks: list[dict], address: str):
     try:
         from distributed import Client, as_completed
     except ImportError:
         raise ConfigError("--scheduler needs Dask: pip install 'drift-testbed[cluster]'") from None
+    _refuse_if_nothing_listens(address)
     client = _connect(Client, address)
     try:
         # a scheduler without workers would leave the sweep waiting with no progress
