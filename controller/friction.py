@@ -63,6 +63,7 @@ class FrictionEstimatorSettings:
     | lateral_floor_margin | - | mu >= abs(a) / (margin g) at every sample (a: the car's) |
     | lateral_floor_smoothing_s | s | low-pass of the measured acceleration for that floor |
     | lateral_deadband | - | the model keeps the vehicle's mu while the estimate is this close |
+    | hand_over_disturbance | - | a friction change takes what it explains out of the disturbance |
     """
 
     # On (not in the paper; `paper`: off), the lateral method: on a wet road (mu x 0.6)
@@ -111,6 +112,10 @@ class FrictionEstimatorSettings:
     # 3.17 s instead of 0.8). Within 0.06 of the vehicle's mu the model uses it; from 0.12
     # on the estimate itself; linear (continuous) in between.
     lateral_deadband: float = 0.06
+    # Not in the paper: the part of the disturbance observer's estimate that a change of
+    # the friction estimate explains is taken out of it (drift_testbed.controllers.assisted,
+    # docs/design-choices.md)
+    hand_over_disturbance: bool = True
 
     def __post_init__(self) -> None:
         check_fields(self)
@@ -177,6 +182,7 @@ class FrictionEstimator:
         self.theta = np.array([mu, mu])
         self.covariance = self.settings.prior_std**2 * np.eye(2)
         self._prev: np.ndarray | None = None
+        self.learning = False  # an axle's gate was open at the last update
 
     def update(self, measured, disturbance=None) -> np.ndarray:
         """New measurement [V, beta, r]; returns [mu_f, mu_r]. The previous sample's state
@@ -187,7 +193,9 @@ class FrictionEstimator:
             p = np.concatenate([d, self.theta, [0.0]])  # the anchor: cost only
             pred, h, sat = (np.asarray(v) for v in self._predict(self._prev, p))
             pred = pred.ravel()
-            h = h * (sat.ravel() > self.settings.saturation_gate)  # gated axles: no update
+            open_ = sat.ravel() > self.settings.saturation_gate
+            self.learning = bool(open_.any())
+            h = h * open_  # gated axles: no update
             cov = self.covariance + self._q
             innovation = y - pred
             s_mat = h @ cov @ h.T + self._r

@@ -30,11 +30,17 @@ import dataclasses
 import math
 import time
 
+import casadi as ca
 import numpy as np
 
-from controller.compiled import CompiledLibrary, CompilerUnavailable, warn_interpreted
+from controller.compiled import (
+    CompiledLibrary,
+    CompilerUnavailable,
+    buffered_call,
+    warn_interpreted,
+)
 from controller.errors import StateError
-from controller.model import MIN_SPEED_MPS, NU, NX
+from controller.model import MIN_SPEED_MPS, NU, NX, ode_function_with_friction
 from controller.ocp import ND, NP, THROTTLE_ANCHOR, build_ocp, nominal_parameters
 from controller.rti_sample import STATE_SCALE, RtiFunctions, interpolation_matrices
 from controller.validation import check_fields, require, require_range, short_repr
@@ -328,6 +334,7 @@ class RtiNmpc:
         self._ref, self._p = buf["ref"], buf["p"]
         self._d = self._p[:ND]  # views: the disturbance and the axle frictions of p
         self._mu = self._p[ND:THROTTLE_ANCHOR]
+        self._rates = None  # the model's [V', beta', r'] at (x, mu), built on first use
         self._p[:] = nominal_parameters(self.vehicle)
         self._has_last = False  # (x_prev, u_prev) hold the previous sample's state and u0
         self._qp = None
@@ -365,6 +372,26 @@ class RtiNmpc:
         if not (math.isfinite(mf) and math.isfinite(mr) and mf > 0 and mr > 0):
             raise StateError(f"NMPC friction must be finite and > 0, got {[mf, mr]}")
         self._mu[0], self._mu[1] = mf, mr
+
+    def friction_rate_change(self, mu_front: float, mu_rear: float) -> np.ndarray:
+        """f(x; mu_new) - f(x; mu) on [V', beta', r']: how much the model's rates at the
+        state the next prediction starts from (the previous sample's) would move if the
+        axle frictions became (mu_front, mu_rear); zeros before the first step."""
+        if not self._has_last:
+            return np.zeros(ND)
+        if self._rates is None:
+            xi, mu = ca.SX.sym("xi", NX), ca.SX.sym("mu", 2)
+            rates = ca.Function("friction_rates", [xi, mu], [ode_function_with_friction(
+                self.vehicle)(xi, ca.DM.zeros(NU), mu)[:ND]])
+            self._rates = buffered_call(rates, self.settings.jit)
+        call, (x_in, mu_in), (out,) = self._rates
+        x_in[:] = self._buf["x_prev"]
+        mu_in[:] = self._mu
+        call()
+        before = out.copy()
+        mu_in[0], mu_in[1] = mu_front, mu_rear
+        call()
+        return out - before
 
     def set_throttle_anchor(self, throttle_pct: float) -> None:
         """The throttle the throttle-variation cost pulls the plans towards (%)."""

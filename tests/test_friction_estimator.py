@@ -18,8 +18,11 @@ from controller.friction import (
     make_friction_estimator,
 )
 from controller.model import NU
+from controller.nmpc import NmpcSettings
 from controller.ocp import interval_step_function
+from controller.supervisor import SupervisorSettings
 from controller.vehicle import VehicleParams
+from drift_testbed.controllers.assisted import AssistedDriftController
 from drift_testbed.runs.drift import run_drift
 from drift_testbed.scenario import load
 
@@ -232,3 +235,69 @@ def test_a_wet_road_is_learnt_on_the_wheel_spin_plants(plant):
 def test_mujoco_holds_a_friction_rise():
     m, _, _ = _road_change("paper-drift-friction-rise", "mujoco")
     _assert_holds(m)
+
+
+@pytest.mark.slow
+def test_the_observer_hands_over_the_error_the_estimate_explains():
+    # paper-drift-wet (mu x 0.6) on the single-track car: the disturbance observer learns
+    # the friction error through the initiation, while the estimate's gates are shut; once
+    # the estimate learns it too, the part it explains leaves the disturbance. Measured:
+    # hold 0.007 rad, the first request settled in 1.55 s; without the hand-over
+    # (estimator.hand_over_disturbance = false) 0.028 rad and 3.70 s: the error counted
+    # twice until the observer unlearnt it
+    m, _, _ = _road_change("paper-drift-wet", "single-track")
+    _assert_holds(m, 0.015)
+    assert m["responses"]["requests"][0]["settling_time_s"] <= 3.0
+
+
+class _ToldEstimate:
+    """A friction estimate that reports what the test sets (learning, mu)."""
+
+    learning = False
+    mu = (1.0, 1.0)
+
+
+def _drifting_controller():
+    """The assisted controller one NMPC sample into the drift equilibrium, its friction
+    estimate replaced by a _ToldEstimate."""
+    ctrl = AssistedDriftController(VehicleParams(), NmpcSettings(jit=False),
+                                   SupervisorSettings())
+    ctrl.friction = _ToldEstimate()
+    eq = drift_equilibrium(17.0, -0.3)
+    x = np.array([eq.speed_mps, eq.sideslip_rad, eq.yaw_rate_radps, eq.steer_wheel_rad,
+                  eq.throttle_pct])
+    ctrl.nmpc.reset(x, (17.0, -0.3))
+    ctrl.nmpc.step(x)
+    return ctrl
+
+
+def _estimate_moves(ctrl, mu, learning=True):
+    ctrl.friction.learning = learning
+    ctrl._hand_over_disturbance(mu)
+    ctrl.nmpc.set_friction(*mu)
+
+
+@pytest.mark.parametrize("learnt, left", [(2.0, 1.0), (0.5, 0.0)])
+def test_the_observer_hands_over_what_it_learnt_while_the_estimate_stood_still(learnt, left):
+    # the observer learnt `learnt` x what a fall to mu 0.9 explains, while the estimate's
+    # gates were shut; the estimate then falls to 0.9: that part leaves the disturbance,
+    # never more than the observer had (it does not cross 0)
+    ctrl = _drifting_controller()
+    delta = ctrl.nmpc.friction_rate_change(0.9, 0.9)
+    assert np.abs(delta).max() > 0.1
+    ctrl.nmpc.disturbance = learnt * delta
+    _estimate_moves(ctrl, (1.0, 1.0), learning=False)  # standing still
+    _estimate_moves(ctrl, (0.9, 0.9))
+    np.testing.assert_allclose(ctrl.nmpc.disturbance, left * delta, rtol=0, atol=1e-12)
+
+
+def test_what_both_learn_at_once_stays_with_the_observer():
+    # a friction step mid-drift: the estimate was learning (or still) with nothing in the
+    # disturbance; what the observer then learns alongside it is not taken away
+    ctrl = _drifting_controller()
+    delta = ctrl.nmpc.friction_rate_change(0.9, 0.9)
+    _estimate_moves(ctrl, (1.0, 1.0), learning=False)  # budget: the disturbance, 0
+    ctrl.nmpc.disturbance = delta
+    _estimate_moves(ctrl, (0.95, 0.95))
+    _estimate_moves(ctrl, (0.9, 0.9))
+    np.testing.assert_array_equal(ctrl.nmpc.disturbance, delta)

@@ -183,7 +183,8 @@ def test_normal_loads_are_smooth_in_a_drift(plant):
 def test_legacy_tyre_reproduces_the_old_paper_drift():
     # the car before the calibrated tyre, bit for bit: the shipped controller holds
     # paper-drift on it too while its tyres chatter. Pinned to today's defaults (hold
-    # 0.0402 rad, handed back at 34.01 s; before the yaw-rate soft limit: 0.0338 rad,
+    # 0.0407 rad, handed back at 34.02 s; before the observer's hand-over to the friction
+    # estimate: 0.0402 rad, 34.01 s; before the yaw-rate soft limit: 0.0338 rad,
     # 33.91 s; before the lateral friction estimate: 0.0281 rad,
     # 34.15 s; before the rear load transfer: 0.0393 rad, 34.58 s; before the sliding
     # tyre: 0.0357 rad, 34.44 s; the old tuning: 0.0388 rad, 34.89 s), as tightly as
@@ -193,11 +194,12 @@ def test_legacy_tyre_reproduces_the_old_paper_drift():
 
     m = run_drift(load("paper-drift", ['plant.tyre="legacy"'])).metrics
     assert m["plant"] == "mujoco:rwd_car:legacy-tyre"
-    assert m["hold_sideslip_rms_error_rad"] == pytest.approx(0.0402, abs=5e-4)
-    assert m["deactivated_at_s"] == pytest.approx(34.01)
+    assert m["hold_sideslip_rms_error_rad"] == pytest.approx(0.0407, abs=5e-4)
+    assert m["deactivated_at_s"] == pytest.approx(34.02)
     assert min(m["contact_coverage"].values()) < 0.5  # measured 0.46 on the rear left
-    # measured 0.0106 (0.0108 before the yaw-rate soft limit, 0.0096 before the lateral
+    # measured 0.0107 (0.0106 before the hand-over, 0.0108 before the yaw-rate soft limit,
+    # 0.0096 before the lateral
     # friction estimate, 0.0103 before the rear
     # load transfer, 0.0098 before the sliding tyre, 0.0105 with the old tuning), about
     # the targets' 0.01 criterion; the calibrated tyre's paper-drift: 5e-5 rad/s
-    assert m["hold_yaw_rate_roughness_radps"] == pytest.approx(0.0106, abs=5e-4)
+    assert m["hold_yaw_rate_roughness_radps"] == pytest.approx(0.0107, abs=5e-4)

@@ -7,6 +7,7 @@ import pytest
 
 from controller.equilibrium import drift_equilibrium
 from controller.errors import ConfigError, StateError
+from controller.model import ode_function_with_friction
 from controller.nmpc import NmpcSettings, RtiNmpc
 from controller.ocp_reference import IpoptOcp
 from drift_testbed.controllers.integrator import CommandIntegrator
@@ -162,3 +163,22 @@ def test_bad_reference_raises(nmpc, eq):
 def test_bad_settings(field, value):
     with pytest.raises(ConfigError, match=field):
         NmpcSettings(**{field: value})
+
+
+def test_the_rate_change_of_a_friction_change_is_the_models_at_the_last_state(eq):
+    # what the hand-over of the observer's disturbance (controllers/assisted.py) relies on:
+    # f(x_prev; mu_new) - f(x_prev; mu) on [V', beta', r'], and nothing moved by asking
+    nmpc = RtiNmpc(NmpcSettings(jit=False))
+    x = np.array([eq.speed_mps, eq.sideslip_rad, eq.yaw_rate_radps, eq.steer_wheel_rad,
+                  eq.throttle_pct])
+    nmpc.reset(x, REF)
+    assert not nmpc.friction_rate_change(0.8, 0.8).any()  # no previous state yet
+    nmpc.step(x)
+    f = ode_function_with_friction(nmpc.vehicle)
+    expected = (np.asarray(f(x, np.zeros(2), [0.8, 0.7])) - np.asarray(
+        f(x, np.zeros(2), nmpc.friction))).ravel()[:3]
+    p = nmpc.parameters
+    np.testing.assert_allclose(nmpc.friction_rate_change(0.8, 0.7), expected, rtol=0,
+                               atol=1e-12)
+    np.testing.assert_array_equal(nmpc.parameters, p)
+    assert expected[2] != 0.0  # a saturated drift: the yaw moment follows mu

@@ -184,10 +184,12 @@ ROBUSTNESS_SET = [("friction", 0.8), ("friction", 1.0), ("mass", 0.9), ("mass", 
 # xfails so they turn into failures the day the controller meets them. Judged by drift-v1.
 # mass x 1.1 passes since the yaw-rate soft limit (wheel spread 2.2 rad before it, 0.54
 # after); on mu x 0.8 the road's lower grip is learnt only after the initiation, and the
-# drift settles slowly towards the request (main 8f78ebd: hold 0.050, settling 4.8 s).
+# drift settles slowly towards the request (main 8f78ebd: hold 0.050, settling 4.8 s;
+# before the observer's hand-over to the friction estimate: hold 0.067, settling 5.5 s,
+# throttle spread 25.8 %).
 KNOWN_FAILURES: dict[tuple[str, float], str] = {
-    ("friction", 0.8): "hold 0.067 rad > 0.05, settling 5.5 s > 3, throttle spread 25.8 % "
-                       "> 25 (beta creeps to the request over 8 s)",
+    ("friction", 0.8): "settling 3.36 s > 3 (hold 0.037 rad: the road's grip is learnt only "
+                       "once the slide is steady, after the initiation)",
 }
 
 
