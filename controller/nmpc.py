@@ -334,7 +334,12 @@ class RtiNmpc:
         self._ref, self._p = buf["ref"], buf["p"]
         self._d = self._p[:ND]  # views: the disturbance and the axle frictions of p
         self._mu = self._p[ND:THROTTLE_ANCHOR]
-        self._rates = None  # the model's [V', beta', r'] at (x, mu), built on first use
+        # the model's [V', beta', r'] at (x, mu) for friction_rate_change, built here so that
+        # its first use mid-drift does not wait for a compiler
+        xi, mu = ca.SX.sym("xi", NX), ca.SX.sym("mu", 2)
+        rates = ca.Function("friction_rates", [xi, mu], [ode_function_with_friction(
+            self.vehicle)(xi, ca.DM.zeros(NU), mu)[:ND]])
+        self._rates = buffered_call(rates, s.jit)
         self._p[:] = nominal_parameters(self.vehicle)
         self._has_last = False  # (x_prev, u_prev) hold the previous sample's state and u0
         self._qp = None
@@ -379,11 +384,6 @@ class RtiNmpc:
         axle frictions became (mu_front, mu_rear); zeros before the first step."""
         if not self._has_last:
             return np.zeros(ND)
-        if self._rates is None:
-            xi, mu = ca.SX.sym("xi", NX), ca.SX.sym("mu", 2)
-            rates = ca.Function("friction_rates", [xi, mu], [ode_function_with_friction(
-                self.vehicle)(xi, ca.DM.zeros(NU), mu)[:ND]])
-            self._rates = buffered_call(rates, self.settings.jit)
         call, (x_in, mu_in), (out,) = self._rates
         x_in[:] = self._buf["x_prev"]
         mu_in[:] = self._mu
