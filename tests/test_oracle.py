@@ -72,8 +72,9 @@ def test_failures_are_classed_by_their_oracle():
 @pytest.mark.slow
 def test_sweep_oracle_classes_a_friction_mismatch(tmp_path, capsys):
     """On the single-track plant the model is the plant: paper-drift on a wet road (mu x 0.6)
-    the controller is not told about is pure mismatch (measured: hold 0.051 rad, overshoot
-    0.15 rad, settling 6.2 s), and told the truth the same draw passes."""
+    the controller is not told about is pure mismatch (measured: the initiation overshoots
+    by 0.135 rad, before the friction estimate can know the road; hold 0.007 rad), and told
+    the truth the same draw passes (overshoot 0)."""
     out = tmp_path / "sw"
     args = ["sweep", "paper-drift", "--plant", "single-track", "--vary", "friction=0.6",
             "--oracle", "--no-plots", "--quiet", "--out", str(out), "--workers", "1"]
