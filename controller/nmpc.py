@@ -334,12 +334,13 @@ class RtiNmpc:
         self._ref, self._p = buf["ref"], buf["p"]
         self._d = self._p[:ND]  # views: the disturbance and the axle frictions of p
         self._mu = self._p[ND:THROTTLE_ANCHOR]
-        # the model's [V', beta', r'] at (x, mu) for friction_rate_change, built here so that
-        # its first use mid-drift does not wait for a compiler
-        xi, mu = ca.SX.sym("xi", NX), ca.SX.sym("mu", 2)
-        rates = ca.Function("friction_rates", [xi, mu], [ode_function_with_friction(
-            self.vehicle)(xi, ca.DM.zeros(NU), mu)[:ND]])
-        self._rates = buffered_call(rates, s.jit)
+        # friction_rate_change's function, built here so that its first use mid-drift does
+        # not wait for a compiler
+        xi, mu, mu_new = ca.SX.sym("xi", NX), ca.SX.sym("mu", 2), ca.SX.sym("mu_new", 2)
+        f = ode_function_with_friction(self.vehicle)
+        change = f(xi, ca.DM.zeros(NU), mu_new)[:ND] - f(xi, ca.DM.zeros(NU), mu)[:ND]
+        self._rate_change = buffered_call(
+            ca.Function("friction_rate_change", [xi, mu, mu_new], [change]), s.jit)
         self._p[:] = nominal_parameters(self.vehicle)
         self._has_last = False  # (x_prev, u_prev) hold the previous sample's state and u0
         self._qp = None
@@ -384,14 +385,12 @@ class RtiNmpc:
         axle frictions became (mu_front, mu_rear); zeros before the first step."""
         if not self._has_last:
             return np.zeros(ND)
-        call, (x_in, mu_in), (out,) = self._rates
+        call, (x_in, mu_in, mu_new), (out,) = self._rate_change
         x_in[:] = self._buf["x_prev"]
         mu_in[:] = self._mu
+        mu_new[0], mu_new[1] = mu_front, mu_rear
         call()
-        before = out.copy()
-        mu_in[0], mu_in[1] = mu_front, mu_rear
-        call()
-        return out - before
+        return out.copy()
 
     def set_throttle_anchor(self, throttle_pct: float) -> None:
         """The throttle the throttle-variation cost pulls the plans towards (%)."""
