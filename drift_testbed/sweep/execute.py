@@ -18,6 +18,7 @@ import sys
 import tempfile
 import threading
 import time
+import urllib.parse
 from pathlib import Path
 
 from controller.errors import ConfigError
@@ -247,16 +248,15 @@ def _refuse_if_nothing_listens(address: str) -> None:
     retries a refused address until its own timeout (10 s) before it says so: a wait that
     tells a user who mistyped the port nothing. Anything else (no answer, a name that does
     not resolve, another protocol) is left to _connect and its bounded wait."""
-    scheme, sep, rest = address.partition("://")
-    if sep and scheme != "tcp":
-        return
-    host, _, port = (rest if sep else address).rpartition(":")
+    parsed = urllib.parse.urlparse(address if "://" in address else f"tcp://{address}")
     try:
-        port_number = int(port)
-    except ValueError:
+        port = parsed.port
+    except ValueError:  # not a port number
+        return
+    if parsed.scheme != "tcp" or port is None:
         return
     try:
-        with socket.create_connection((host.strip("[]") or "127.0.0.1", port_number),
+        with socket.create_connection((parsed.hostname or "127.0.0.1", port),
                                       timeout=CONNECT_WAIT_S):
             pass
     except ConnectionRefusedError:
