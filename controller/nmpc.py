@@ -86,6 +86,9 @@ class NmpcSettings:
     | disturbance_observer | - | offset-free extension (not in the paper) |
     | disturbance_filter_time_s | s | time constant of the disturbance estimate |
     | disturbance_channels | - | observer channels: subset of "speed,sideslip,yaw_rate" (others 0) |
+    | initiation_disturbance_filter_time_s | s | the observer's time constant there (<= hold's) |
+    | initiation_time_s | s | the initiation: this long after reset() (the activation) ... |
+    | initiation_min_sideslip_rad | rad | ... while abs(beta) is at least this (a slide) |
     | max_disturbance_speed_mps2 | m/s^2 | bound of the estimate on dV/dt |
     | max_disturbance_sideslip_radps | rad/s | bound of the estimate on dbeta/dt |
     | max_disturbance_yaw_rate_radps2 | rad/s^2 | bound of the estimate on dr/dt |
@@ -159,6 +162,18 @@ class NmpcSettings:
     disturbance_observer: bool = True
     disturbance_filter_time_s: float = 2.0
     disturbance_channels: str = "speed,sideslip,yaw_rate"
+    # Not in the paper: the observer learns twice as fast (1 s) in the initiation, the 2 s
+    # after activation, while the car slides (abs(beta) >= 0.1 rad). There the model's error
+    # is largest and least known: on a slippery road the car over-rotates before the
+    # 2 s observer has learnt that the grip is not there (the friction estimate waits for a
+    # quasi-steady slide). Not in the hold, where 1 s makes the MuJoCo car's wheel and
+    # pedal swing (drift-v1 matrix: paper-drift-deep lost); not before the slide, where the
+    # error is the wheel spin-up's transient (CommonRoad's rear grips ~0.4 s longer than the
+    # model's), which a fast observer learns as a yaw moment that holds the car out of the
+    # drift. At or above disturbance_filter_time_s: off. docs/design-choices.md
+    initiation_disturbance_filter_time_s: float = 1.0
+    initiation_time_s: float = 2.0
+    initiation_min_sideslip_rad: float = 0.1
     # About 0.5 g, 2 rad/s and 2 rad/s^2: above what a steady drift's mismatch needs, so
     # that one bad measurement or the throttle step's transient does not throw the
     # prediction off.
@@ -178,6 +193,8 @@ class NmpcSettings:
         require(self.qp_max_iterations >= 1, self, "qp_max_iterations", "must be >= 1")
         require(self.disturbance_filter_time_s >= self.sample_time_s, self,
                 "disturbance_filter_time_s", "must be >= sample_time_s")
+        require(self.initiation_disturbance_filter_time_s >= self.sample_time_s, self,
+                "initiation_disturbance_filter_time_s", "must be >= sample_time_s")
         for name in ("max_speed_mps", "max_sideslip_rad", "max_steer_wheel_rad",
                      "max_steer_rate_radps", "max_throttle_rate_pctps", "weight_speed",
                      "weight_sideslip", "weight_steer_rate", "weight_throttle_rate"):
@@ -265,6 +282,10 @@ def _check_bounds(s: NmpcSettings) -> None:
                   why="below half the grip's yaw rate no drift is left to hold")
     require_range(s, "yaw_rate_horizon_s", 0.0, 10.0, unit="s")
     require_range(s, "disturbance_filter_time_s", 0.0, 1000.0, low_open=True, unit="s")
+    require_range(s, "initiation_disturbance_filter_time_s", 0.0, 1000.0, low_open=True,
+                  unit="s")
+    require_range(s, "initiation_time_s", 0.0, 100.0, unit="s")
+    require_range(s, "initiation_min_sideslip_rad", 0.0, 1.5, unit="rad")
     require(len(s.disturbance_channels) <= 100, s, "disturbance_channels", "too long")
     for name, unit in (("max_disturbance_speed_mps2", "m/s^2"),
                        ("max_disturbance_sideslip_radps", "rad/s"),
@@ -343,6 +364,10 @@ class RtiNmpc:
             ca.Function("friction_rate_change", [xi, mu, mu_new], [change]), s.jit)
         self._p[:] = nominal_parameters(self.vehicle)
         self._has_last = False  # (x_prev, u_prev) hold the previous sample's state and u0
+        self._samples_since_reset = 0  # the initiation's clock
+        # the observer's gain on its update in the initiation: never slower than the hold
+        self._initiation_gain = max(
+            1.0, s.disturbance_filter_time_s / s.initiation_disturbance_filter_time_s)
         self._qp = None
         self._ready = False
         self.last_info: SolveInfo | None = None  # of the last step()
@@ -403,6 +428,7 @@ class RtiNmpc:
         x0 = self._checked_state(state)
         self._d[:] = 0.0
         self._has_last = False
+        self._samples_since_reset = 0
         self._U[:] = 0.0
         self._X[:] = self._simulate(x0, self._U)
         self.set_reference(*reference)
@@ -454,7 +480,7 @@ class RtiNmpc:
             return self._step_interpreted(x, t0)
         buf, out = self._buf, self._sample.outputs
         buf["x"][:] = x
-        buf["on"][0] = 1.0 if self._observer and self._has_last else 0.0
+        buf["on"][0] = self._observer_gain(x)
         if not self._has_last:
             buf["x_prev"][:] = x  # unused (on = 0) but finite
         t1 = time.perf_counter()
@@ -478,6 +504,7 @@ class RtiNmpc:
         buf["x_prev"][:] = x
         buf["u_prev"][:] = u0
         self._has_last = True
+        self._samples_since_reset += 1
         total_ms = 1e3 * (time.perf_counter() - t0)
         self.last_info = SolveInfo(ok, str(self._sample.qp_status), self._sample.qp_iterations,
                                    0.0, total_ms, cost, not ok, call_ms)
@@ -494,11 +521,24 @@ class RtiNmpc:
     def observe(self, state) -> None:
         """Offset-free option: update the disturbance estimate from the one-step prediction
         error of the previous sample, low-pass filtered with disturbance_filter_time_s."""
-        if not self._observer or not self._has_last:
+        x = np.asarray(state, dtype=float)
+        gain = self._observer_gain(x)
+        if gain == 0.0:
             return
         b = self._buf
         self._p[:] = np.asarray(self.functions.observe(
-            np.asarray(state, dtype=float), b["x_prev"], b["u_prev"], self._p, 1.0)).ravel()
+            x, b["x_prev"], b["u_prev"], self._p, gain)).ravel()
+
+    def _observer_gain(self, x) -> float:
+        """The observer's update gain at this sample: 0 off (or nothing to compare with),
+        the initiation's gain while it lasts and the car slides (NmpcSettings), else 1."""
+        if not self._observer or not self._has_last:
+            return 0.0
+        s = self.settings
+        if (self._samples_since_reset * s.sample_time_s < s.initiation_time_s - 1e-9
+                and abs(x[1]) >= s.initiation_min_sideslip_rad):
+            return self._initiation_gain
+        return 1.0
 
     def prepare(self) -> float:
         """Preparation phase: linearise around the current guess; returns its time in ms."""
@@ -562,6 +602,7 @@ class RtiNmpc:
         self._buf["x_prev"][:] = x
         self._buf["u_prev"][:] = u0
         self._has_last = True
+        self._samples_since_reset += 1
 
     def _require_reset(self) -> None:
         if not self._ready:

@@ -40,3 +40,29 @@ def test_the_yaw_rate_limit_keeps_the_initiation_within_the_drivers_tolerance():
 def test_without_it_the_same_car_over_rotates():
     first = _initiation("nmpc.weight_yaw_rate=0")
     assert first["sideslip_overshoot_rad"] > 0.15  # measured 0.19 rad
+
+
+# A slippery road the model does not know (mu x 0.75, nothing else changed): the car
+# rotates faster than the plan predicts from the first sample of the slide, and the
+# friction estimate waits for a quasi-steady slide. The observer's initiation rate
+# (nmpc.initiation_disturbance_filter_time_s, 1 s instead of the hold's 2 s) learns the
+# over-rotation in time: measured 0.058 rad past the request, settled in 0.94 s; with the
+# hold's rate 0.086 rad, 1.47 s (main before it: the same).
+SLIPPERY = ["plant.friction_scale=0.75", "duration_s=9.0"]
+
+
+def _slippery_initiation(*overrides: str) -> dict:
+    m = run_drift(load("paper-drift", [*SLIPPERY, *overrides], plant="double-track")).metrics
+    assert m["activated_at_s"] == pytest.approx(5.0, abs=0.05) and not m["spun_out"]
+    return m["responses"]["requests"][0]
+
+
+@pytest.mark.xdist_group("initiation")
+def test_on_a_slippery_road_the_initiation_observer_catches_the_over_rotation():
+    assert _slippery_initiation()["sideslip_overshoot_rad"] <= 0.07
+
+
+@pytest.mark.xdist_group("initiation")
+def test_with_the_holds_observer_rate_the_same_car_swings_further_past_the_request():
+    held = _slippery_initiation("nmpc.initiation_disturbance_filter_time_s=2.0")
+    assert held["sideslip_overshoot_rad"] > 0.075

@@ -158,6 +158,9 @@ def test_bad_reference_raises(nmpc, eq):
 
 
 @pytest.mark.parametrize("field,value", [("horizon_steps", 1), ("sample_time_s", 0.0),
+                                         ("initiation_disturbance_filter_time_s", 0.001),
+                                         ("initiation_time_s", -1.0),
+                                         ("initiation_min_sideslip_rad", math.nan),
                                          ("weight_normalisation", "cubic"),
                                          ("max_steer_rate_radps", -1.0), ("horizon_steps", 2.5)])
 def test_bad_settings(field, value):
@@ -182,3 +185,53 @@ def test_the_rate_change_of_a_friction_change_is_the_models_at_the_last_state(eq
                                atol=1e-12)
     np.testing.assert_array_equal(nmpc.parameters, p)
     assert expected[2] != 0.0  # a saturated drift: the yaw moment follows mu
+
+
+def _second_update(settings: NmpcSettings, sideslip_rad: float, resets: int = 1) -> np.ndarray:
+    """The disturbance after the observer's first update: reset at a slide of the given
+    sideslip (reset `resets` times, with three samples before each later one), one sample,
+    then a measurement off the prediction (the car over-rotating)."""
+    nmpc = RtiNmpc(settings)
+    x = np.array([17.0, sideslip_rad, 0.6, -4.0, 30.0])
+    for _ in range(resets - 1):
+        nmpc.reset(x, (17.0, -0.3))
+        for _ in range(3):
+            nmpc.step(x)
+    nmpc.reset(x, (17.0, -0.3))
+    nmpc.step(x)
+    nmpc.step(nmpc.predicted_states[1] + np.array([0.01, -0.004, 0.01, 0.0, 0.0]))
+    return nmpc.disturbance
+
+
+HOLD_ONLY = dict(initiation_disturbance_filter_time_s=2.0)  # the hold's 2 s throughout
+
+
+@pytest.mark.parametrize("initiation_s,gain", [(2.0, 2.0), (0.02, 2.0), (0.01, 1.0)])
+def test_in_the_initiations_slide_the_observer_learns_at_its_initiation_rate(initiation_s,
+                                                                              gain):
+    # 1 s instead of 2: the same update twice over, for initiation_time_s after reset
+    # (the second sample is 0.01 s after it: inside 0.02, outside 0.01)
+    fast = _second_update(NmpcSettings(initiation_time_s=initiation_s), -0.3)
+    hold = _second_update(NmpcSettings(**HOLD_ONLY), -0.3)
+    assert np.abs(hold).min() > 1e-4  # every channel learnt something
+    np.testing.assert_array_equal(fast, gain * hold)
+
+
+def test_before_the_slide_the_observer_learns_at_the_holds_rate():
+    # abs(beta) below initiation_min_sideslip_rad: the wheel spin-up's transient, not a slide
+    np.testing.assert_array_equal(_second_update(NmpcSettings(), -0.05),
+                                  _second_update(NmpcSettings(**HOLD_ONLY), -0.05))
+
+
+def test_every_reset_starts_a_new_initiation():
+    fast = _second_update(NmpcSettings(initiation_time_s=0.02), -0.3, resets=2)
+    hold = _second_update(NmpcSettings(**HOLD_ONLY), -0.3, resets=2)
+    np.testing.assert_array_equal(fast, 2.0 * hold)
+
+
+def test_the_initiation_is_never_slower_than_the_hold():
+    # a hold quicker than the initiation's default (0.5 s < 1 s) keeps its own rate there
+    quick = dict(disturbance_filter_time_s=0.5)
+    np.testing.assert_array_equal(
+        _second_update(NmpcSettings(**quick), -0.3),
+        _second_update(NmpcSettings(**quick, initiation_disturbance_filter_time_s=0.5), -0.3))
