@@ -536,7 +536,8 @@ class RtiNmpc:
             return 0.0
         s = self.settings
         if (self._samples_since_reset * s.sample_time_s < s.initiation_time_s - 1e-9
-                and abs(x[1]) >= s.initiation_min_sideslip_rad):
+                and abs(x[1]) >= s.initiation_min_sideslip_rad
+                and self._d[2] * x[2] >= 0.0):
             return self._initiation_gain
         return 1.0
 
