@@ -88,7 +88,7 @@ class NmpcSettings:
     | disturbance_channels | - | observer channels: subset of "speed,sideslip,yaw_rate" (others 0) |
     | initiation_disturbance_filter_time_s | s | the observer's time constant there (<= hold's) |
     | initiation_time_s | s | the initiation: this long after reset() (the activation) ... |
-    | initiation_min_sideslip_rad | rad | ... while abs(beta) is at least this (a slide) |
+    | initiation_min_sideslip_rad | rad | ... while abs(beta) >= this (a slide) and d_r r >= 0 |
     | max_disturbance_speed_mps2 | m/s^2 | bound of the estimate on dV/dt |
     | max_disturbance_sideslip_radps | rad/s | bound of the estimate on dbeta/dt |
     | max_disturbance_yaw_rate_radps2 | rad/s^2 | bound of the estimate on dr/dt |
@@ -162,16 +162,16 @@ class NmpcSettings:
     disturbance_observer: bool = True
     disturbance_filter_time_s: float = 2.0
     disturbance_channels: str = "speed,sideslip,yaw_rate"
-    # Not in the paper: the observer learns twice as fast (1 s) in the initiation, the 2 s
-    # after activation, while the car slides (abs(beta) >= 0.1 rad). There the model's error
-    # is largest and least known: on a slippery road the car over-rotates before the
-    # 2 s observer has learnt that the grip is not there (the friction estimate waits for a
-    # quasi-steady slide). Not in the hold, where 1 s makes the MuJoCo car's wheel and
-    # pedal swing (drift-v1 matrix: paper-drift-deep lost); not before the slide, where the
-    # error is the wheel spin-up's transient (CommonRoad's rear grips ~0.4 s longer than the
-    # model's), which a fast observer learns as a yaw moment that holds the car out of the
-    # drift. At or above disturbance_filter_time_s: off. docs/design-choices.md
-    initiation_disturbance_filter_time_s: float = 1.0
+    # Not in the paper, available and off (2.0 = the hold's rate): the observer learning
+    # faster in the initiation, the initiation_time_s after activation, while the car
+    # slides (abs(beta) >= initiation_min_sideslip_rad) and its yaw estimate is not against
+    # the rotation (d_r r >= 0). At 1 s it catches the over-rotation on a road slipperier
+    # than the model before the friction estimate can know the road (first 30 Monte-Carlo
+    # draws: double-track 15 -> 19), but the drift-v1 matrix loses MuJoCo wet (settling
+    # 3.39 s) and the legacy-tyre MuJoCo car is no longer handed back; without the yaw
+    # estimate's sign gate CommonRoad paper-drift-deep spins (the rear's lag learnt at 1 s).
+    # docs/results/road-changes.md
+    initiation_disturbance_filter_time_s: float = 2.0
     initiation_time_s: float = 2.0
     initiation_min_sideslip_rad: float = 0.1
     # About 0.5 g, 2 rad/s and 2 rad/s^2: above what a steady drift's mismatch needs, so
@@ -531,7 +531,8 @@ class RtiNmpc:
 
     def _observer_gain(self, x) -> float:
         """The observer's update gain at this sample: 0 off (or nothing to compare with),
-        the initiation's gain while it lasts and the car slides (NmpcSettings), else 1."""
+        the initiation's gain while it lasts, the car slides and the yaw estimate is not
+        against the rotation (NmpcSettings), else 1."""
         if not self._observer or not self._has_last:
             return 0.0
         s = self.settings

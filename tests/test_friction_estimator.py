@@ -242,8 +242,8 @@ def test_the_observer_hands_over_the_error_the_estimate_explains():
     # paper-drift-wet (mu x 0.6) on the single-track car: the disturbance observer learns
     # the friction error through the initiation, while the estimate's gates are shut; once
     # the estimate learns it too, the part it explains leaves the disturbance. Measured:
-    # hold 0.008 rad, the first request settled in 1.39 s; without the hand-over
-    # (estimator.hand_over_disturbance = false) 0.030 rad and 3.73 s: the error counted
+    # hold 0.007 rad, the first request settled in 1.55 s; without the hand-over
+    # (estimator.hand_over_disturbance = false) 0.028 rad and 3.70 s: the error counted
     # twice until the observer unlearnt it
     m, _, _ = _road_change("paper-drift-wet", "single-track")
     _assert_holds(m, 0.015)

@@ -45,9 +45,9 @@ def test_without_it_the_same_car_over_rotates():
 # A slippery road the model does not know (mu x 0.75, nothing else changed): the car
 # rotates faster than the plan predicts from the first sample of the slide, and the
 # friction estimate waits for a quasi-steady slide. The observer's initiation rate
-# (nmpc.initiation_disturbance_filter_time_s, 1 s instead of the hold's 2 s) learns the
-# over-rotation in time: measured 0.058 rad past the request, settled in 0.94 s; with the
-# hold's rate 0.086 rad, 1.47 s (main before it: the same).
+# (nmpc.initiation_disturbance_filter_time_s, available, off by default) at 1 s instead of
+# the hold's 2 s learns the over-rotation in time: measured 0.058 rad past the request,
+# settled in 0.94 s; with the default 0.086 rad, 1.47 s.
 SLIPPERY = ["plant.friction_scale=0.75", "duration_s=9.0"]
 
 
@@ -59,10 +59,10 @@ def _slippery_initiation(*overrides: str) -> dict:
 
 @pytest.mark.xdist_group("initiation")
 def test_on_a_slippery_road_the_initiation_observer_catches_the_over_rotation():
-    assert _slippery_initiation()["sideslip_overshoot_rad"] <= 0.07
+    quick = _slippery_initiation("nmpc.initiation_disturbance_filter_time_s=1.0")
+    assert quick["sideslip_overshoot_rad"] <= 0.07
 
 
 @pytest.mark.xdist_group("initiation")
 def test_with_the_holds_observer_rate_the_same_car_swings_further_past_the_request():
-    held = _slippery_initiation("nmpc.initiation_disturbance_filter_time_s=2.0")
-    assert held["sideslip_overshoot_rad"] > 0.075
+    assert _slippery_initiation()["sideslip_overshoot_rad"] > 0.075

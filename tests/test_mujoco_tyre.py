@@ -194,13 +194,12 @@ def test_legacy_tyre_reproduces_the_old_paper_drift():
 
     m = run_drift(load("paper-drift", ['plant.tyre="legacy"'])).metrics
     assert m["plant"] == "mujoco:rwd_car:legacy-tyre"
-    assert m["hold_sideslip_rms_error_rad"] == pytest.approx(0.0440, abs=5e-4)
-    assert m["deactivated_at_s"] == pytest.approx(33.95)
+    assert m["hold_sideslip_rms_error_rad"] == pytest.approx(0.0407, abs=5e-4)
+    assert m["deactivated_at_s"] == pytest.approx(34.02)
     assert min(m["contact_coverage"].values()) < 0.5  # measured 0.46 on the rear left
-    # measured 0.0102 (0.0107 before the observer's initiation rate, 0.0106 before the
-    # hand-over, 0.0108 before the yaw-rate soft limit,
+    # measured 0.0107 (0.0106 before the hand-over, 0.0108 before the yaw-rate soft limit,
     # 0.0096 before the lateral
     # friction estimate, 0.0103 before the rear
     # load transfer, 0.0098 before the sliding tyre, 0.0105 with the old tuning), about
     # the targets' 0.01 criterion; the calibrated tyre's paper-drift: 5e-5 rad/s
-    assert m["hold_yaw_rate_roughness_radps"] == pytest.approx(0.0102, abs=5e-4)
+    assert m["hold_yaw_rate_roughness_radps"] == pytest.approx(0.0107, abs=5e-4)

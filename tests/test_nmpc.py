@@ -187,10 +187,12 @@ def test_the_rate_change_of_a_friction_change_is_the_models_at_the_last_state(eq
     assert expected[2] != 0.0  # a saturated drift: the yaw moment follows mu
 
 
-def _second_update(settings: NmpcSettings, sideslip_rad: float, resets: int = 1) -> np.ndarray:
+def _second_update(settings: NmpcSettings, sideslip_rad: float, resets: int = 1,
+                   yaw_disturbance: float = 0.0) -> np.ndarray:
     """The disturbance after the observer's first update: reset at a slide of the given
-    sideslip (reset `resets` times, with three samples before each later one), one sample,
-    then a measurement off the prediction (the car over-rotating)."""
+    sideslip (reset `resets` times, with three samples before each later one), one sample
+    (then the yaw channel's estimate set to `yaw_disturbance`), then a measurement off the
+    prediction (the car over-rotating, r > 0)."""
     nmpc = RtiNmpc(settings)
     x = np.array([17.0, sideslip_rad, 0.6, -4.0, 30.0])
     for _ in range(resets - 1):
@@ -199,19 +201,21 @@ def _second_update(settings: NmpcSettings, sideslip_rad: float, resets: int = 1)
             nmpc.step(x)
     nmpc.reset(x, (17.0, -0.3))
     nmpc.step(x)
+    nmpc.disturbance = [0.0, 0.0, yaw_disturbance]
     nmpc.step(nmpc.predicted_states[1] + np.array([0.01, -0.004, 0.01, 0.0, 0.0]))
     return nmpc.disturbance
 
 
-HOLD_ONLY = dict(initiation_disturbance_filter_time_s=2.0)  # the hold's 2 s throughout
+HOLD_ONLY = dict(initiation_disturbance_filter_time_s=2.0)  # the default: the hold's 2 s
+ON = dict(initiation_disturbance_filter_time_s=1.0)
 
 
 @pytest.mark.parametrize("initiation_s,gain", [(2.0, 2.0), (0.02, 2.0), (0.01, 1.0)])
 def test_in_the_initiations_slide_the_observer_learns_at_its_initiation_rate(initiation_s,
                                                                               gain):
-    # 1 s instead of 2: the same update twice over, for initiation_time_s after reset
+    # 1 s instead of the hold's 2: the same update twice over, for initiation_time_s after reset
     # (the second sample is 0.01 s after it: inside 0.02, outside 0.01)
-    fast = _second_update(NmpcSettings(initiation_time_s=initiation_s), -0.3)
+    fast = _second_update(NmpcSettings(**ON, initiation_time_s=initiation_s), -0.3)
     hold = _second_update(NmpcSettings(**HOLD_ONLY), -0.3)
     assert np.abs(hold).min() > 1e-4  # every channel learnt something
     np.testing.assert_array_equal(fast, gain * hold)
@@ -219,12 +223,27 @@ def test_in_the_initiations_slide_the_observer_learns_at_its_initiation_rate(ini
 
 def test_before_the_slide_the_observer_learns_at_the_holds_rate():
     # abs(beta) below initiation_min_sideslip_rad: the wheel spin-up's transient, not a slide
-    np.testing.assert_array_equal(_second_update(NmpcSettings(), -0.05),
+    np.testing.assert_array_equal(_second_update(NmpcSettings(**ON), -0.05),
                                   _second_update(NmpcSettings(**HOLD_ONLY), -0.05))
 
 
+def test_an_over_rotation_already_learnt_is_learnt_further_at_the_initiation_rate():
+    start = np.array([0.0, 0.0, 0.5])  # the yaw estimate with the rotation (r > 0)
+    fast = _second_update(NmpcSettings(**ON), -0.3, yaw_disturbance=0.5)
+    hold = _second_update(NmpcSettings(**HOLD_ONLY), -0.3, yaw_disturbance=0.5)
+    np.testing.assert_allclose(fast - start, 2.0 * (hold - start), rtol=1e-12, atol=0)
+
+
+def test_an_under_rotation_is_learnt_at_the_holds_rate():
+    # the yaw estimate against the rotation: the rear gripping longer than the model's
+    # (CommonRoad's lag), which a quick observer would carry into the slide that follows
+    np.testing.assert_array_equal(
+        _second_update(NmpcSettings(**ON), -0.3, yaw_disturbance=-0.5),
+        _second_update(NmpcSettings(**HOLD_ONLY), -0.3, yaw_disturbance=-0.5))
+
+
 def test_every_reset_starts_a_new_initiation():
-    fast = _second_update(NmpcSettings(initiation_time_s=0.02), -0.3, resets=2)
+    fast = _second_update(NmpcSettings(**ON, initiation_time_s=0.02), -0.3, resets=2)
     hold = _second_update(NmpcSettings(**HOLD_ONLY), -0.3, resets=2)
     np.testing.assert_array_equal(fast, 2.0 * hold)
 

@@ -71,14 +71,12 @@ def test_failures_are_classed_by_their_oracle():
 
 @pytest.mark.slow
 def test_sweep_oracle_classes_a_friction_mismatch(tmp_path, capsys):
-    """On the single-track plant the model is the plant: paper-drift on a wet road (mu x
-    0.55) the controller is not told about is pure mismatch (measured: the initiation
-    overshoots by 0.116 rad and the yaw rate peaks at 3.3x the drift's, before the friction
-    estimate can know the road; hold 0.008 rad), and told the truth the same draw passes
-    (overshoot 0.004 rad). (mu x 0.6 was the case until the observer's initiation rate:
-    it now passes, 0.099 rad.)"""
+    """On the single-track plant the model is the plant: paper-drift on a wet road (mu x 0.6)
+    the controller is not told about is pure mismatch (measured: the initiation overshoots
+    by 0.135 rad, before the friction estimate can know the road; hold 0.007 rad), and told
+    the truth the same draw passes (overshoot 0)."""
     out = tmp_path / "sw"
-    args = ["sweep", "paper-drift", "--plant", "single-track", "--vary", "friction=0.55",
+    args = ["sweep", "paper-drift", "--plant", "single-track", "--vary", "friction=0.6",
             "--oracle", "--no-plots", "--quiet", "--out", str(out), "--workers", "1"]
     assert cli.main(args) == 0
     s = json.loads((out / "summary.json").read_text())

@@ -186,10 +186,9 @@ ROBUSTNESS_SET = [("friction", 0.8), ("friction", 1.0), ("mass", 0.9), ("mass", 
 # after); on mu x 0.8 the road's lower grip is learnt only after the initiation, and the
 # drift settles slowly towards the request (main 8f78ebd: hold 0.050, settling 4.8 s;
 # before the observer's hand-over to the friction estimate: hold 0.067, settling 5.5 s,
-# throttle spread 25.8 %; before the observer's initiation rate: hold 0.037, settling
-# 3.36 s).
+# throttle spread 25.8 %).
 KNOWN_FAILURES: dict[tuple[str, float], str] = {
-    ("friction", 0.8): "settling 4.09 s > 3 (hold 0.041 rad: the road's grip is learnt only "
+    ("friction", 0.8): "settling 3.36 s > 3 (hold 0.037 rad: the road's grip is learnt only "
                        "once the slide is steady, after the initiation)",
 }
 
