@@ -56,6 +56,7 @@ class SupervisorSettings:
     | deactivation_throttle_tol_pct | % | tau_d counted as released |
     | deactivation_sideslip_tol_rad | rad | |beta| counted as approximately zero |
     | deactivation_filter_time_s | s | time constant of the beta low-pass used for that test |
+    | deactivation_grip_sideslip_rad | rad | ... or up to this with the sign of r (a grip turn) |
     | handover_time_s | s | duration of the linear blend back to the driver |
     | sideslip_ref_rate_radps | rad/s | beta_ref rate limit from beta at activation (0: step) |
     """
@@ -70,6 +71,13 @@ class SupervisorSettings:
     deactivation_throttle_tol_pct: float = 1.0
     deactivation_sideslip_tol_rad: float = 0.02
     deactivation_filter_time_s: float = 0.2
+    # Not in the paper: a car turning on its grip, beta with the sign of r (a drift's is
+    # against it) up to 0.05 rad, counts as approximately zero sideslip too. Otherwise a car
+    # that settles into a grip turn after the wheel is centred is never handed back: the
+    # NMPC tracks only V and beta, so a turn at beta ~ 0 is as good as a straight line to
+    # it (the legacy-tyre MuJoCo car circled at 0.55 rad/s and beta +0.025 rad to the end
+    # of the run). 0 = the paper's test alone.
+    deactivation_grip_sideslip_rad: float = 0.05
     handover_time_s: float = 1.0
     # Not in the paper (its beta_ref steps): beta_ref moves from the measured beta at
     # activation to kappa_beta delta_d at 1 rad/s, a reference governor that keeps the
@@ -94,6 +102,7 @@ class SupervisorSettings:
         require_range(self, "deactivation_sideslip_tol_rad", 0.0, math.pi / 2, low_open=True,
                       unit="rad")
         require_range(self, "deactivation_filter_time_s", 0.0, 60.0, unit="s")
+        require_range(self, "deactivation_grip_sideslip_rad", 0.0, math.pi / 2, unit="rad")
         require_range(self, "handover_time_s", 0.0, 60.0, unit="s")
         require_range(self, "sideslip_ref_rate_radps", 0.0, 100.0, unit="rad/s")
 
@@ -174,6 +183,11 @@ class Supervisor:
         self._sideslip_ref = math.nan
         self._calm_since = None
 
+    def _not_drifting(self, yaw_rate_radps: float) -> bool:
+        b, s = self._beta_filtered, self.settings
+        return abs(b) <= s.deactivation_sideslip_tol_rad or (
+            b * yaw_rate_radps > 0 and abs(b) <= s.deactivation_grip_sideslip_rad)
+
     def update(self, time_s: float, speed_mps: float, sideslip_rad: float,
                yaw_rate_radps: float, driver_steer_rad: float,
                driver_throttle_pct: float) -> Decision:
@@ -199,7 +213,7 @@ class Supervisor:
         elif self.mode is Mode.ACTIVE:
             calm = (abs(driver_steer_rad) <= s.deactivation_steer_tol_rad
                     and driver_throttle_pct <= s.deactivation_throttle_tol_pct
-                    and abs(self._beta_filtered) <= s.deactivation_sideslip_tol_rad)
+                    and self._not_drifting(yaw_rate_radps))
             if not calm:
                 self._calm_since = None
             elif self._calm_since is None:

@@ -129,7 +129,8 @@ def test_blend():
 
 @pytest.mark.parametrize("field,value", [("activation_lambda", 1.5), ("full_throttle_pct", 0.0),
                                          ("deactivation_dwell_s", -1.0), ("handover_time_s", -1.0),
-                                         ("sideslip_ref_rate_radps", -0.5)])
+                                         ("sideslip_ref_rate_radps", -0.5),
+                                         ("deactivation_grip_sideslip_rad", -0.01)])
 def test_bad_settings(field, value):
     with pytest.raises(ConfigError, match=field):
         SupervisorSettings(**{field: value})
@@ -145,3 +146,28 @@ def test_noisy_sideslip_still_releases_but_real_sideslip_does_not():
             beta = true_beta + rng.normal(0.0, 0.012)
             modes.append(drive(sup, 0.01 * k, beta=beta).mode)
         assert (Mode.HANDOVER in modes or Mode.DRIVER in modes) is released
+
+
+def _released_in_3_s(beta: float, r: float, **settings) -> bool:
+    sup = Supervisor(SupervisorSettings(**settings))
+    drive(sup, 0.0, r=0.5, steer=2.0, thr=100.0)
+    return any(drive(sup, 0.01 * k, beta=beta, r=r).mode is not Mode.ACTIVE
+               for k in range(1, 301))  # 3 s at 100 Hz, the driver's wheel centred, pedal up
+
+
+@pytest.mark.parametrize("beta,r", [(0.03, 0.55), (-0.03, -0.55), (0.05, 0.3)])
+def test_a_car_turning_on_its_grip_is_handed_back(beta, r):
+    # sideslip with the turn's sign is a grip turn (the rear slips less than in a drift,
+    # whose sideslip is against the turn): the legacy-tyre MuJoCo car circled there at
+    # beta +0.025 rad with the wheel centred, never within the 0.02 rad of a straight line
+    assert _released_in_3_s(beta, r)
+
+
+@pytest.mark.parametrize("beta,r", [(-0.03, 0.55), (0.03, -0.55), (0.06, 0.55)])
+def test_a_slide_or_a_wide_grip_turn_is_not(beta, r):
+    assert not _released_in_3_s(beta, r)
+
+
+def test_without_the_grip_turn_only_a_straight_line_is_handed_back():
+    assert not _released_in_3_s(0.03, 0.55, deactivation_grip_sideslip_rad=0.0)
+    assert _released_in_3_s(0.01, 0.55, deactivation_grip_sideslip_rad=0.0)
