@@ -6,7 +6,7 @@ controller of Sec. III: no disturbance observer, no friction adaptation, no soft
 beyond the paper's cost, the paper's throttle-rate weight, static axle loads and flat
 Fiala tyre (eq. (2); on the single-track plant, whose car is the controller's model, the
 plant's tyre and loads too),
-beta_ref stepping with delta_d, and the steering-rate bound
+beta_ref stepping with delta_d, the hand-back from a straight line only, and the steering-rate bound
 and weight the paper-structure tuning used (4 pi rad/s, numerator 150; the deviations
 from the paper's printed numbers that the nominal-convergence experiment needs are kept,
 see NmpcSettings). The registered controller "paper" (drift_testbed.controllers.paper)
@@ -30,6 +30,6 @@ PAPER_SETTINGS: dict[str, dict[str, object]] = {
         "weight_yaw_rate": 0.0,
     },
     "vehicle": {"sliding_friction_ratio": 1.0, "cog_height_m": 0.0},
-    "supervisor": {"sideslip_ref_rate_radps": 0.0},
+    "supervisor": {"sideslip_ref_rate_radps": 0.0, "deactivation_grip_sideslip_rad": 0.0},
     "estimator": {"friction_adaptation": False},
 }
