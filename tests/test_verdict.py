@@ -305,3 +305,18 @@ def test_an_interrupted_score_resumes_without_redoing_finished_runs(tmp_path, ca
     assert "10 runs (10 reused)" in capsys.readouterr().out
     again = json.loads((tmp_path / "s" / "scorecard.json").read_text())
     assert again["verdict_counts"] == card["verdict_counts"]
+
+
+def test_the_scorecard_says_what_share_of_the_oracles_draws_the_controller_holds():
+    from drift_testbed.experiments.scorecard import markdown
+
+    mc = {"passed": 20, "runs": 60, "attribution": {"mismatch": 3, "structural": 37}}
+    none_held = {"passed": 0, "runs": 60, "attribution": {"mismatch": 0, "structural": 60}}
+    card = {"plants": ["mujoco", "commonroad"], "controller": "assisted", "suite": "full",
+            "tasks": ["drift-v1"], "suite_definition": {"low_friction_scale": 0.5},
+            "studies": {"monte_carlo": {"mujoco": mc, "commonroad": none_held}},
+            "verdict_counts": {}}
+    row = next(line for line in markdown(card).splitlines() if line.startswith("| Monte"))
+    # 20 passed, 3 more that only the oracle passed: 20 of 23
+    assert "20/60 (3 mismatch, 37 structural; 20 of the 23 held with the oracle)" in row
+    assert "0/60 (0 mismatch, 60 structural)" in row  # nothing to take a share of

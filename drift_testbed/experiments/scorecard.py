@@ -375,7 +375,11 @@ def markdown(card: dict) -> str:
         text = f"{e['passed']}/{e['runs']}"
         a = e.get("attribution")
         if a:
-            text += f" ({a['mismatch']} mismatch, {a['structural']} structural)"
+            # the oracle re-runs only the failed draws: what it holds is those passes plus
+            # every draw the controller passed itself (what a share of the oracle's reads)
+            held = e["passed"] + a["mismatch"]
+            text += f" ({a['mismatch']} mismatch, {a['structural']} structural"
+            text += f"; {e['passed']} of the {held} held with the oracle)" if held else ")"
         return text
 
     for name, entry in card["studies"].items():
