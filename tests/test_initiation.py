@@ -23,22 +23,23 @@ DRAW = ["plant.friction_scale=0.893", "plant.rear_friction_scale=0.945",
         "duration_s=9.0"]  # activation at 5 s, the first scored window 7-9 s
 
 
-def _initiation(*overrides: str) -> dict:
-    m = run_drift(load("paper-drift", [*DRAW, *overrides], plant="double-track")).metrics
+def _first_request(car: list[str], *overrides: str) -> dict:
+    """The first request's response of paper-drift on the double-track car `car`."""
+    m = run_drift(load("paper-drift", [*car, *overrides], plant="double-track")).metrics
     assert m["activated_at_s"] == pytest.approx(5.0, abs=0.05) and not m["spun_out"]
     return m["responses"]["requests"][0]
 
 
 @pytest.mark.xdist_group("initiation")
 def test_the_yaw_rate_limit_keeps_the_initiation_within_the_drivers_tolerance():
-    first = _initiation()
+    first = _first_request(DRAW)
     assert first["sideslip_overshoot_rad"] <= 0.1  # drift-v1's sideslip_overshoot_max_rad
     assert first["settling_time_s"] is not None and first["settling_time_s"] <= 3.0
 
 
 @pytest.mark.xdist_group("initiation")
 def test_without_it_the_same_car_over_rotates():
-    first = _initiation("nmpc.weight_yaw_rate=0")
+    first = _first_request(DRAW, "nmpc.weight_yaw_rate=0")
     assert first["sideslip_overshoot_rad"] > 0.15  # measured 0.19 rad
 
 
@@ -51,18 +52,12 @@ def test_without_it_the_same_car_over_rotates():
 SLIPPERY = ["plant.friction_scale=0.75", "duration_s=9.0"]
 
 
-def _slippery_initiation(*overrides: str) -> dict:
-    m = run_drift(load("paper-drift", [*SLIPPERY, *overrides], plant="double-track")).metrics
-    assert m["activated_at_s"] == pytest.approx(5.0, abs=0.05) and not m["spun_out"]
-    return m["responses"]["requests"][0]
-
-
 @pytest.mark.xdist_group("initiation")
 def test_on_a_slippery_road_the_initiation_observer_catches_the_over_rotation():
-    quick = _slippery_initiation("nmpc.initiation_disturbance_filter_time_s=1.0")
+    quick = _first_request(SLIPPERY, "nmpc.initiation_disturbance_filter_time_s=1.0")
     assert quick["sideslip_overshoot_rad"] <= 0.07
 
 
 @pytest.mark.xdist_group("initiation")
 def test_with_the_holds_observer_rate_the_same_car_swings_further_past_the_request():
-    assert _slippery_initiation()["sideslip_overshoot_rad"] > 0.075
+    assert _first_request(SLIPPERY)["sideslip_overshoot_rad"] > 0.075
