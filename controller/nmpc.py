@@ -168,8 +168,8 @@ class NmpcSettings:
     # the rotation (d_r r >= 0). At 1 s it catches the over-rotation on a road slipperier
     # than the model before the friction estimate can know the road (first 30 Monte-Carlo
     # draws: double-track 15 -> 19), but the drift-v1 matrix loses MuJoCo wet (settling
-    # 3.39 s) and the legacy-tyre MuJoCo car is no longer handed back; without the yaw
-    # estimate's sign gate CommonRoad paper-drift-deep spins (the rear's lag learnt at 1 s).
+    # 3.39 s); without the yaw estimate's sign gate CommonRoad paper-drift-deep spins (the
+    # rear's lag learnt at 1 s).
     # docs/results/road-changes.md
     initiation_disturbance_filter_time_s: float = 2.0
     initiation_time_s: float = 2.0
@@ -501,10 +501,7 @@ class RtiNmpc:
             cost = float(f.cost(self._X, self._U, self._ref, self._p))
             u0 = self._fall_back(x)
             self.shift()
-        buf["x_prev"][:] = x
-        buf["u_prev"][:] = u0
-        self._has_last = True
-        self._samples_since_reset += 1
+        self._remember(x, u0)
         total_ms = 1e3 * (time.perf_counter() - t0)
         self.last_info = SolveInfo(ok, str(self._sample.qp_status), self._sample.qp_iterations,
                                    0.0, total_ms, cost, not ok, call_ms)
@@ -536,7 +533,8 @@ class RtiNmpc:
         if not self._observer or not self._has_last:
             return 0.0
         s = self.settings
-        if (self._samples_since_reset * s.sample_time_s < s.initiation_time_s - 1e-9
+        if (self._initiation_gain > 1.0
+                and self._samples_since_reset * s.sample_time_s < s.initiation_time_s - 1e-9
                 and abs(x[1]) >= s.initiation_min_sideslip_rad
                 and self._d[2] * x[2] >= 0.0):
             return self._initiation_gain
