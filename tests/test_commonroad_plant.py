@@ -283,7 +283,7 @@ def test_invalid_states_raise():
 def test_run_paper_drift_on_commonroad(tmp_path):
     out = tmp_path / "run"
     code = cli.main(["run", "paper-drift", "--plant", "commonroad", "--set", "duration_s=8",
-                     "--out", str(out), "--quiet"])
+                     "--out", str(out), "--quiet", "--no-plots"])
     assert code == 0
     for name in ("metrics.json", "timeseries.csv", "states.npz"):
         assert (out / name).is_file()

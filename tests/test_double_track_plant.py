@@ -298,7 +298,7 @@ def test_perturbations_reach_the_car():
 def test_paper_drift_runs_on_the_double_track_plant(tmp_path):
     out = tmp_path / "pd"
     code = cli.main(["run", "paper-drift", "--plant", "double-track", "--set", "duration_s=8",
-                     "--out", str(out), "--quiet"])
+                     "--out", str(out), "--quiet", "--no-plots"])
     assert code == 0
     metrics = json.loads((out / "metrics.json").read_text())
     # measured: the controller takes the drift at the full-throttle step and the run ends

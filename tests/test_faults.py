@@ -25,6 +25,9 @@ from drift_testbed.run_folder import MARKER, read_run_folder
 SHORT = Path(__file__).parent / "data" / "short-drift.toml"
 # jit off: no C compile in these children (a file-size limit would stop the compiler)
 RUN = ["run", str(SHORT), "--plant", "single-track", "--set", "nmpc.jit=false"]
+# the runs stopped while writing: the data files and complete.json are what the points
+# above stop between; no figures (matplotlib's import and draw, ~1.5 of a child's ~3 CPU s)
+WRITE_RUN = [*RUN, "--no-plots", "--set", "duration_s=0.3", "--quiet"]
 
 # A run whose writing is stopped at a chosen point: the child patches the writer to send
 # itself SIGNAL (COUNT times) at POINT, then runs the command line as `drift-testbed`.
@@ -113,8 +116,7 @@ WRITE_POINTS = ["staging", "rename-1", "rename-3", "rename-marker"]
 @pytest.mark.parametrize("point", WRITE_POINTS)
 def test_sigkill_while_writing_leaves_a_folder_every_reader_refuses(tmp_path, capsys, point):
     out = tmp_path / "run"
-    res = run_child(point, "SIGKILL", 1, out, *RUN, "--set", "duration_s=0.3", "--quiet",
-                    "--out", str(out))
+    res = run_child(point, "SIGKILL", 1, out, *WRITE_RUN, "--out", str(out))
     assert res.returncode == -signal.SIGKILL, res.stderr
     assert not (out / MARKER).exists()
     assert_refused(out, tmp_path, capsys, "incomplete run folder", "no complete.json")
@@ -123,8 +125,7 @@ def test_sigkill_while_writing_leaves_a_folder_every_reader_refuses(tmp_path, ca
 @pytest.mark.parametrize("point", WRITE_POINTS)
 def test_sigterm_while_writing_finishes_the_folder_then_exits_143(tmp_path, capsys, point):
     out = tmp_path / "run"
-    res = run_child(point, "SIGTERM", 1, out, *RUN, "--set", "duration_s=0.3", "--quiet",
-                    "--out", str(out))
+    res = run_child(point, "SIGTERM", 1, out, *WRITE_RUN, "--out", str(out))
     assert res.returncode == 143, res.stderr
     assert "finishing writing" in res.stderr and "was finished first" in res.stderr
     folder, metrics = read_run_folder(out, "score")  # complete, and what it says is true
@@ -135,8 +136,7 @@ def test_sigterm_while_writing_finishes_the_folder_then_exits_143(tmp_path, caps
 
 def test_a_second_sigterm_while_writing_stops_and_says_interrupted(tmp_path, capsys):
     out = tmp_path / "run"
-    res = run_child("staging", "SIGTERM", 2, out, *RUN, "--set", "duration_s=0.3",
-                    "--quiet", "--out", str(out))
+    res = run_child("staging", "SIGTERM", 2, out, *WRITE_RUN, "--out", str(out))
     assert res.returncode == 143, res.stderr
     record = json.loads((out / MARKER).read_text())
     assert record["complete"] is False and list(record["files"]) == ["timeseries.csv"]

@@ -48,7 +48,7 @@ def recorded_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("run")
     rrd = out / "run.rrd"
     code = cli.main(["run", "paper-drift", "--out", str(out), "--record", str(rrd), "--quiet",
-                     "--set", f"duration_s={RUN_S}"])
+                     "--no-plots", "--set", f"duration_s={RUN_S}"])
     assert code == 0
     return out, _read_csv(out / "timeseries.csv"), read_rrd(rrd)
 
@@ -247,7 +247,7 @@ def test_blueprint_matches_a_fresh_mujoco_recording(recorded_run):
 def test_blueprint_matches_single_track_and_convergence_recordings(tmp_path):
     rrd = tmp_path / "nc.rrd"
     assert cli.main(["run", "nominal-convergence", "--out", str(tmp_path / "nc"), "--quiet",
-                     "--record", str(rrd), "--set", "duration_s=0.4"]) == 0
+                     "--no-plots", "--record", str(rrd), "--set", "duration_s=0.4"]) == 0
     files = sorted(tmp_path.glob("nc-*.rrd"))
     assert len(files) >= 2
     rec = read_rrd(files[0])
@@ -437,7 +437,7 @@ def test_run_without_rerun_still_writes_its_outputs(monkeypatch, tmp_path, capsy
 
 def test_a_viewer_that_fails_leaves_no_empty_recording(tmp_path, capsys):
     rc = cli.main(["run", "no-assist", "--plant", "single-track", "--out", str(tmp_path / "o"),
-                   "--quiet", "--set", "duration_s=0.3", "--connect", "notaurl",
+                   "--quiet", "--no-plots", "--set", "duration_s=0.3", "--connect", "notaurl",
                    "--record", str(tmp_path / "b.rrd")])
     assert rc == 0 and "Rerun logging disabled" in capsys.readouterr().err
     assert not (tmp_path / "b.rrd").exists()

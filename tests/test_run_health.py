@@ -50,7 +50,7 @@ def stopping_plant(monkeypatch):
 
 def test_a_plant_that_stops_fails_the_run_with_its_reason(stopping_plant, tmp_path, capsys):
     code = exit_code(["run", str(SHORT), "--plant", "stopping", "--out", str(tmp_path),
-                      "--quiet"])
+                      "--quiet", "--no-plots"])
     err = capsys.readouterr().err
     assert code == 3
     assert "run failed: plant stopped: stopping plant gave up at t = 0.010 s" in err
@@ -63,7 +63,7 @@ def test_a_run_whose_qps_all_fail_fails(tmp_path, capsys):
     # one interior-point iteration never reaches the tolerance: every QP fails
     code = exit_code(["run", str(SHORT), "--plant", "single-track", "--set",
                       "nmpc.qp_max_iterations=1", "--set", "duration_s=4.0", "--out",
-                      str(tmp_path), "--quiet"])
+                      str(tmp_path), "--quiet", "--no-plots"])
     err = capsys.readouterr().err
     assert code == 4
     assert "run failed: the NMPC solved no QP successfully" in err
@@ -76,6 +76,8 @@ def test_a_spin_out_is_a_result_not_a_failed_run(tmp_path, capsys):
     assert code == 0
     m = json.loads((tmp_path / "metrics.json").read_text())
     assert m["termination"] == "spun_out" and m["spun_out"]
+    # a spun-out run is drawn like any other (the other degenerate runs here skip figures)
+    assert (tmp_path / "time_history.png").stat().st_size > 0
 
 
 # --- broken run folders ---------------------------------------------------------------------
@@ -163,7 +165,7 @@ def test_a_spinning_car_is_a_result_not_bad_input(tmp_path, capsys):
     path = tmp_path / "spin.toml"
     path.write_text(SPIN_SCENARIO)
     rc = cli.main(["run", str(path), "--controller", "paper", "--out",
-                   str(tmp_path / "out"), "--quiet"])
+                   str(tmp_path / "out"), "--quiet", "--no-plots"])
     err = capsys.readouterr().err
     assert rc == 0, err
     assert _metrics(tmp_path / "out")["termination"] == "spun_out"
@@ -174,7 +176,7 @@ def test_sensor_noise_does_not_make_a_straight_car_spin(tmp_path, capsys):
     # 0.3 rad of sideslip noise on a car driving straight: the measurement crosses the
     # 1 rad spin limit now and then, the car does not
     rc = cli.main(["run", str(DATA / "short-drift.toml"), "--plant", "single-track",
-                   "--controller", "driver", "--out", str(tmp_path), "--quiet",
+                   "--controller", "driver", "--out", str(tmp_path), "--quiet", "--no-plots",
                    "--set", "duration_s=4", "--set", "plant.noise_sideslip_rad=0.3",
                    "--set", "driver.steer_time_s=[0.0]", "--set", "driver.steer_wheel_rad=[0.0]"])
     assert rc == 0, capsys.readouterr().err

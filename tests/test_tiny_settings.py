@@ -102,8 +102,9 @@ def test_the_list_of_positive_only_fields_is_not_empty():
 def test_every_positive_only_field_takes_the_smallest_float_without_an_internal_error(
         tmp_path, key):
     err = io.StringIO()
-    # the estimator on, so its settings are used; the NMPC interpreted (no C build)
-    args = ["run", str(SHORT), "--plant", "single-track", "--quiet", "--out",
+    # the estimator on, so its settings are used; the NMPC interpreted (no C build); no
+    # figures (three samples: a time history of nothing, ~0.8 of the case's ~0.9 CPU s)
+    args = ["run", str(SHORT), "--plant", "single-track", "--quiet", "--no-plots", "--out",
             str(tmp_path / key), "--set", f"{key}=5e-324", "--set", "duration_s=0.03",
             "--set", "nmpc.jit=false", "--set", "estimator.friction_adaptation=true"]
     with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):

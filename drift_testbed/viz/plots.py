@@ -38,6 +38,15 @@ from drift_testbed.outputs import write_json  # noqa: E402
 from drift_testbed.tasks.metrics import authority, request_spans, scored_windows  # noqa: E402
 
 DPI = 110
+# Fixed margins (figure fractions) instead of fig.tight_layout(): tight_layout lays the
+# ticks and labels out in a draw of its own, about a third of a run's figure time
+# (0.3 of ~0.8 CPU s per figure, `drift-testbed bench`'s "figures"). These are the
+# margins tight_layout chose on paper-drift's figures (single-track and MuJoCo), with a
+# little room for wider tick labels; every label here is ours, of known length.
+TIME_HISTORY_MARGINS = {"left": 0.075, "right": 0.853, "bottom": 0.048, "top": 0.949,
+                        "hspace": 0.105}
+CONVERGENCE_MARGINS = {"left": 0.105, "right": 0.806, "bottom": 0.052, "top": 0.957,
+                       "hspace": 0.13}
 # streamlines per axis ~ 30 x density, cost ~ density^2: 1.0 shows the flow's structure
 # (every equilibrium's basin, the saddle's separatrices) for 0.6x the time of 1.3
 STREAM_DENSITY = 1.0
@@ -81,7 +90,7 @@ def convergence_figure(runs, equilibrium: dict, path: Path, steering_ratio: floa
     axes[-1].set_xlabel("time [s]")
     fig.suptitle("NMPC on the single-track model: convergence to the drift equilibrium")
     fig.align_ylabels(axes)
-    fig.tight_layout()
+    fig.subplots_adjust(**CONVERGENCE_MARGINS)
     fig.savefig(path, dpi=DPI)
     plt.close(fig)
 
@@ -153,6 +162,15 @@ def phase_plane_axes(ax, portrait, state=None, trajectory=None, target=None) -> 
               bbox_to_anchor=(0.5, -0.13), ncol=2, frameon=False)
 
 
+def phase_plane_margins(ax) -> dict:
+    """The phase plane's margins: its legend sits below the axes in two columns, so the
+    bottom margin grows by a row's height per two entries (what tight_layout chose:
+    0.182 for two rows, 0.206 for three)."""
+    legend = ax.get_legend()
+    rows = math.ceil(len(legend.get_texts()) / 2) if legend is not None else 0
+    return {"left": 0.117, "right": 0.98, "bottom": 0.134 + 0.024 * rows, "top": 0.884}
+
+
 def phase_plane_figure(path: Path, portrait, state=None, title: str = "", trajectory=None,
                        target=None) -> None:
     fig, ax = plt.subplots(figsize=(7.5, 7.2))
@@ -162,7 +180,7 @@ def phase_plane_figure(path: Path, portrait, state=None, title: str = "", trajec
                  f"tau = {portrait.throttle_pct:.0f} %", fontsize=9)
     if title:
         fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
+    fig.subplots_adjust(**phase_plane_margins(ax))
     fig.savefig(path, dpi=DPI)
     plt.close(fig)
 
@@ -212,7 +230,7 @@ def time_history_figure(path: Path, rec, title: str, marks=(), metrics=None) -> 
         axes[-1].set_xlim(t[0], t[-1])
     fig.suptitle(title)
     fig.align_ylabels(axes)
-    fig.tight_layout()
+    fig.subplots_adjust(**TIME_HISTORY_MARGINS)
     fig.savefig(path, dpi=DPI)
     plt.close(fig)
 
