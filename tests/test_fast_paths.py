@@ -318,3 +318,43 @@ def test_the_logged_equilibrium_newton_lands_on_scipys_root():
         speed += rng.uniform(-0.06, 0.06)
         sideslip += rng.uniform(-0.006, 0.006)
     assert solver.track_root(17.0, -1.5, None) is None  # no drift equilibrium there
+
+
+def test_single_track_plant_on_buffers_steps_as_the_function_call():
+    """The single-track plant's buffered RK4 step and axle forces are its CasADi
+    Functions called on numbers, bit for bit, through a friction step and with the
+    delayed sensor (which keeps past states)."""
+    from drift_testbed.plants.api import PlanarState
+    from drift_testbed.plants.single_track import (
+        SingleTrackPlant,
+        SingleTrackPlantParams,
+        _axle_force_function,
+        _pose_step_function,
+    )
+
+    params = SingleTrackPlantParams(latency_s=0.02, friction_step_time_s=0.3,
+                                    friction_step_scale=0.7)
+    plant = SingleTrackPlant(params)
+    plant.reset(PlanarState(speed_mps=15.0, sideslip_rad=-0.1, yaw_rate_radps=0.3))
+    models = [(_pose_step_function(rear, plant.timestep_s, front),
+               _axle_force_function(front, rear))
+              for front, rear, _, _ in plant._models]
+    s = np.array([15.0, -0.1, 0.3, 0.0, 0.0, 0.0])
+    history = []
+    rng = np.random.default_rng(1)
+    for k in range(60):  # 0.6 s of 10-step samples: the friction step at 0.3 s
+        cmd = np.array([rng.uniform(-0.3, 0.3), rng.uniform(0, 100)])
+        plant.apply(*cmd)
+        step, forces = models[1 if k * 0.01 >= 0.3 - 1e-12 else 0]
+        for _ in range(10):
+            s = np.asarray(step(s, cmd)).ravel()
+            history.append(s[:3])
+        plant.step(10)
+        assert plant.logged_truth() == (s[3], s[4], s[5], cmd[0], s[0], s[1])
+        expected = np.asarray(forces([*s[:3], *cmd])).ravel()
+        wheels = plant.wheel_data()
+        assert wheels.lateral_force_n.tolist() == expected[:2].tolist()
+        assert wheels.slip_angle_rad.tolist() == expected[3:5].tolist()
+        assert wheels.normal_load_n[1] == expected[5]
+        if len(history) > 20:  # 20 ms latency: the state of 20 steps ago
+            np.testing.assert_array_equal(plant.measure(), history[-21])

@@ -89,7 +89,7 @@ def test_a_per_axle_friction_plant_steps_the_model_with_that_friction():
              rng.uniform(-0.2, 0.2), rng.uniform(0.0, 100.0))
         fxr = vp.motor.rear_force_n(x[4], x[0])
         expected = [float(f) for f in tyre_forces(*x[:4], fxr, vp, (0.9, 1.0))]
-        got = np.asarray(plant._forces(list(x))).ravel()[:5]
+        got = np.asarray(plant._forces.function(list(x))).ravel()[:5]
         np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-9)
 
 

@@ -22,6 +22,7 @@ import math
 import casadi as ca
 import numpy as np
 
+from controller.compiled import BufferedFunction
 from controller.errors import StateError
 from controller.model import (
     MIN_SPEED_MPS,
@@ -148,9 +149,12 @@ class SingleTrackPlant(Plant):
         self._steps = 0
 
     def _model(self, params):
+        # both functions on buffers (Function.buffer): the same arithmetic in CasADi's
+        # virtual machine, without the ~80 us of argument conversion per call that made
+        # the 1 kHz steps most of a single-track run's time
         front, rear = plant_vehicle(self.vehicle, params)
-        return (front, rear, _pose_step_function(rear, self.timestep_s, front),
-                _axle_force_function(front, rear))
+        return (front, rear, BufferedFunction(_pose_step_function(rear, self.timestep_s, front)),
+                BufferedFunction(_axle_force_function(front, rear)))
 
     def _use_model(self, i: int) -> None:
         self.front_vehicle, self.rear_vehicle, self._step, self._forces = self._models[i]
@@ -172,8 +176,14 @@ class SingleTrackPlant(Plant):
     def step(self, n: int = 1) -> None:
         if self._friction_step.due(self.time_s):
             self._use_model(1)
+        step = self._step
+        (s_in, cmd_in), (s_out,) = step.inputs, step.outputs
+        cmd_in[:] = self._cmd
         for _ in range(n):
-            self._s = np.asarray(self._step(self._s, self._cmd)).ravel()
+            s_in[:] = self._s
+            step.evaluate()
+            # a new array each step: the delayed sensor keeps views of past states
+            self._s = s_out.copy()
             self._steps += 1
             if self._sensor.delayed:
                 self._sensor.record(self._s[:3])
@@ -225,9 +235,11 @@ class SingleTrackPlant(Plant):
         """The two axles of the single-track model (the front at its static load, the
         rear with its load transfer, controller.model; no wheel speeds, so the slip ratio
         is not defined: NaN)."""
-        v = self._s
-        fyf, fyr, fxr, alpha_f, alpha_r, fzr = np.asarray(
-            self._forces([v[0], v[1], v[2], self._cmd[0], self._cmd[1]])).ravel()
+        forces = self._forces
+        forces.inputs[0][:3] = self._s[:3]
+        forces.inputs[0][3:] = self._cmd
+        forces.evaluate()
+        fyf, fyr, fxr, alpha_f, alpha_r, fzr = forces.outputs[0].tolist()
         loads = np.array([self.front_vehicle.static_front_axle_load_n, fzr])
         return WheelData(names=("front", "rear"), axles=("front", "rear"),
                          slip_ratio=np.full(2, np.nan),
