@@ -235,12 +235,13 @@ def _still_alive_after(pids: list[int], seconds: float) -> list[int]:
 
 @pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc (Linux)")
 def test_a_sigkilled_sweep_leaves_no_worker_running(tmp_path):
-    out = tmp_path / "sweep"
+    out, tmp = tmp_path / "sweep", tmp_path / "tmp"  # tmp: the workers' temporary folders
+    tmp.mkdir()
     p = subprocess.Popen([sys.executable, "-m", "drift_testbed.cli", "sweep", str(SHORT),
                           "--plant", "single-track", "--set", "duration_s=600", "--vary",
                           "friction=0.9,1.0", "--workers", "2", "--no-plots", "--quiet",
                           "--out", str(out)], stdout=subprocess.DEVNULL,
-                         stderr=subprocess.DEVNULL, env=child_env())
+                         stderr=subprocess.DEVNULL, env={**child_env(), "TMPDIR": str(tmp)})
     try:
         deadline = time.monotonic() + 240
         workers: list[int] = []
@@ -254,6 +255,7 @@ def test_a_sigkilled_sweep_leaves_no_worker_running(tmp_path):
         p.kill()
         p.wait(timeout=60)
         assert _still_alive_after(helpers, 5.0) == []
+        assert list(tmp.iterdir()) == []  # the workers removed their run folders
     finally:
         if p.poll() is None:
             p.kill()
@@ -354,13 +356,14 @@ def test_an_input_that_is_not_a_regular_file_is_refused_before_it_is_read(tmp_pa
 
 
 def test_sigterm_stops_a_sweep_like_ctrl_c(tmp_path):
-    out = tmp_path / "sweep"
+    out, tmp = tmp_path / "sweep", tmp_path / "tmp"  # tmp: the workers' temporary folders
+    tmp.mkdir()
     p = subprocess.Popen([sys.executable, "-m", "drift_testbed.cli", "sweep", str(SHORT),
                           "--plant", "single-track", "--set", "duration_s=600", "--set",
                           "nmpc.jit=false", "--vary", "friction=0.9,1.0", "--workers", "2",
                           "--no-plots", "--out", str(out)], stdout=subprocess.PIPE,
-                         stderr=subprocess.PIPE, text=True, env=child_env(),
-                         preexec_fn=_default_signals)
+                         stderr=subprocess.PIPE, text=True,
+                         env={**child_env(), "TMPDIR": str(tmp)}, preexec_fn=_default_signals)
     deadline = time.monotonic() + 240
     while time.monotonic() < deadline and not [
             k for k in _children(p.pid) if b"spawn_main" in _cmdline(k)]:
@@ -374,6 +377,8 @@ def test_sigterm_stops_a_sweep_like_ctrl_c(tmp_path):
     assert (out / "results.csv").is_file() and (out / "summary.json").is_file()
     # polled: multiprocessing's resource tracker ends only once the sweep has exited
     assert [(k, _cmdline(k)) for k in _still_alive_after(helpers, 5.0)] == []
+    # asked like Ctrl-C (not terminated), the workers removed their run folders
+    assert list(tmp.iterdir()) == []
 
 
 def _cmdline(pid: int) -> bytes:

@@ -42,6 +42,11 @@ def _record(signum: int) -> None:
     _received = signum
 
 
+def last_signal() -> int | None:
+    """The last SIGINT / SIGTERM one of our handlers received this command (None: none)."""
+    return _received
+
+
 def exit_code() -> int:
     """The exit code of an interrupted command: 128 + the signal (130 when unknown)."""
     return 128 + int(_received or signal.SIGINT)

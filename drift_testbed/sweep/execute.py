@@ -12,6 +12,7 @@ import concurrent.futures as cf
 import contextlib
 import multiprocessing as mp
 import os
+import shutil
 import signal
 import socket
 import sys
@@ -26,6 +27,7 @@ from drift_testbed.config import apply_overrides, apply_patch, parse_toml
 from drift_testbed.run_folder import MARKER
 from drift_testbed.runs.drift import run_drift, write_drift_outputs
 from drift_testbed.scenario import scenario_from_dict, switch_plant
+from drift_testbed.sim import interrupt
 from drift_testbed.tasks.api import verdict_of
 from drift_testbed.viz.rerun import rerun_available
 from drift_testbed.viz.rerun.observer import make_observer
@@ -40,7 +42,7 @@ def execute_run(task: dict) -> dict:
     it by reference.
     """
     out: dict = {"run_id": task["run_id"], "files": {}, "metrics": None, "error": ""}
-    with tempfile.TemporaryDirectory(prefix="drift-sweep-") as tmp:
+    with tempfile.TemporaryDirectory(prefix="drift-sweep-") as tmp, _in_progress(tmp):
         tmp = Path(tmp)
         rrd = tmp / "failure.rrd"
         try:
@@ -75,6 +77,20 @@ def execute_run(task: dict) -> dict:
         if task["record"] and not out["success"] and rrd.exists():
             out["files"]["failure.rrd"] = rrd.read_bytes()
     return out
+
+
+# the temporary folders of the runs this process is computing (exit_with_parent removes
+# them when it ends a worker whose sweep is gone)
+_RUN_FOLDERS: set[str] = set()
+
+
+@contextlib.contextmanager
+def _in_progress(folder: str):
+    _RUN_FOLDERS.add(folder)
+    try:
+        yield
+    finally:
+        _RUN_FOLDERS.discard(folder)
 
 
 def run_task(plan, text: str, source: str, plant: str | None, *, plots: bool = False,
@@ -158,20 +174,31 @@ def exit_with_parent(parent_pid: int) -> None:
         while True:
             time.sleep(PARENT_CHECK_S)
             if os.getppid() != parent_pid:
-                os._exit(1)  # no cleanup owed to anyone: the run is not kept
+                # the run is not kept: only its temporary folder is owed a cleanup
+                for folder in list(_RUN_FOLDERS):
+                    shutil.rmtree(folder, ignore_errors=True)
+                os._exit(1)
 
     threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
 
 
 def _stop_workers(ex) -> None:
     """An interrupted sweep: a terminal's Ctrl-C reached the workers too (same process
-    group) and they end their run within a step; a SIGINT sent to this process alone
-    (kill -INT, timeout -s INT) did not, and waiting for them would hang. So wait
-    WORKER_STOP_S, then terminate what is left (their unfinished runs were not kept
-    anyway: a resumed sweep recomputes them)."""
+    group) and they end their run within a step. A SIGTERM (kill, timeout, a batch
+    scheduler) came to this process alone: the workers are asked as Ctrl-C asks them
+    (SIGINT), so that they too end within a step and remove their temporary folders
+    (terminated, they leave them behind). A SIGINT sent to this process alone (kill -INT)
+    reached no worker, and waiting for them would hang. So wait WORKER_STOP_S, then
+    terminate what is left (their unfinished runs were not kept anyway: a resumed sweep
+    recomputes them)."""
     processes = list(getattr(ex, "_processes", {}).values())  # CPython's pool internals
     with _broken_pipes_ignored():
         ex.shutdown(wait=False, cancel_futures=True)
+        if interrupt.last_signal() == signal.SIGTERM:
+            for proc in processes:
+                if proc.exitcode is None:
+                    with contextlib.suppress(ProcessLookupError):
+                        os.kill(proc.pid, signal.SIGINT)
         _wait_for_exit(processes, WORKER_STOP_S)
         for proc in processes:
             if proc.exitcode is None:
