@@ -17,6 +17,10 @@ from drift_testbed.characterise.tyres import fiala_force, fit_cornering_stiffnes
 from drift_testbed.cli import main
 from drift_testbed.tasks.metrics import yaw_rate_roughness
 
+# one xdist worker for the module: its module-scoped fixtures (the plant characterisation) are
+# built once, not once per worker
+pytestmark = pytest.mark.xdist_group("characterise")
+
 TABLE_I = VehicleParams()
 FIELDS = ["cornering_stiffness_front_npr", "cornering_stiffness_rear_npr",
           "peak_slip_angle_rear_rad", "peak_lateral_force_rear_n", "peak_slip_ratio",

@@ -15,6 +15,10 @@ from drift_testbed.scenario import load
 from drift_testbed.sim.recorder import Recorder
 from drift_testbed.viz import plots
 
+# one xdist worker for the module: its module-scoped fixture (the drift run the
+# figures are read from) is built once, not once per worker
+pytestmark = pytest.mark.xdist_group("figures")
+
 # activation at 5 s; the first hold window of paper-drift is 7-15 s, cut here to 7-12 s
 RUN_S = 12.0
 

@@ -20,6 +20,10 @@ from drift_testbed.plants.api import PlanarState
 from drift_testbed.plants.mujoco.params import MujocoPlantParams
 from drift_testbed.plants.mujoco.plant import MujocoPlant
 
+# one xdist worker for the module: its module-scoped fixtures (the tyre characterisations) are
+# built once, not once per worker
+pytestmark = pytest.mark.xdist_group("mujoco-tyre")
+
 TABLE_I = VehicleParams()
 C_TARGET = {"front": TABLE_I.front_cornering_stiffness_npr,
             "rear": TABLE_I.rear_cornering_stiffness_npr}

@@ -27,6 +27,10 @@ from pathlib import Path
 
 import pytest
 
+# one xdist worker for the module: its module-scoped fixtures (the plug-ins' pip installs) are
+# built once, not once per worker
+pytestmark = pytest.mark.xdist_group("plugins")
+
 ROOT = Path(__file__).parent.parent
 PLUGINS = Path(__file__).parent / "plugins"
 # paper-drift up to the end of its first hold: activation at 5 s, scored hold 7-12 s

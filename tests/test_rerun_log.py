@@ -26,6 +26,10 @@ from drift_testbed.viz.rerun import sinks as rerun_sinks
 from drift_testbed.viz.rerun.blueprint import blueprint, tracked_entities, views
 from drift_testbed.viz.rerun.reader import read_rrd
 
+# one xdist worker for the module: its module-scoped fixtures (the recorded run) are
+# built once, not once per worker
+pytestmark = pytest.mark.xdist_group("rerun-log")
+
 # activation happens at 5 s in paper-drift: 6 s gives driver and active samples
 RUN_S = 6.0
 SCENE_EVERY = rerun_common.DEFAULT_SCENE_EVERY

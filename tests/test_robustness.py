@@ -214,6 +214,8 @@ def robustness_rows(tmp_path_factory):
 
 
 @pytest.mark.slow
+# one xdist worker for the cases: the module-scoped sweeps are then run once
+@pytest.mark.xdist_group("robustness")
 @pytest.mark.parametrize("case", [
     pytest.param(c, marks=pytest.mark.xfail(strict=True, reason=KNOWN_FAILURES[c]))
     if c in KNOWN_FAILURES else c for c in ROBUSTNESS_SET], ids=lambda c: f"{c[0]}={c[1]}")
