@@ -40,16 +40,29 @@ COMMAND_MODULES = [
 ]
 
 
-def build_parser() -> OneLineParser:
+def build_parser(argv: list[str] | None = None) -> OneLineParser:
+    """The parser of `argv`'s command (every command's when argv names none)."""
     parser = OneLineParser(
         prog="drift-testbed",
         description="NMPC-assisted drifting testbed (single-track NMPC on a MuJoCo RWD car).",
     )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND",
                                 parser_class=OneLineParser)
-    for name in COMMAND_MODULES:
+    for name in commands_to_load(argv):
         importlib.import_module(f"drift_testbed.commands.{name}").register(sub)
     return parser
+
+
+def commands_to_load(argv: list[str] | None) -> list[str]:
+    """The command modules to import: only the one argv names, else all (for --help, and
+    for argparse to list the choices when the name is wrong). Each module imports what its
+    command needs, and all of them together cost ~1.0 CPU s of imports (scipy, MuJoCo,
+    CommonRoad, Rerun, matplotlib's neighbours) where `run` alone costs 0.75, `sweep`
+    0.4 and `list` 0.3: every command started pays it before it does anything."""
+    args = sys.argv[1:] if argv is None else argv
+    first = next((a for a in args if not a.startswith("-")), None)
+    name = first.replace("-", "_") if first is not None else None
+    return [name] if name in COMMAND_MODULES else list(COMMAND_MODULES)
 
 
 def console_main() -> int:
@@ -69,7 +82,7 @@ def console_main() -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
+    parser = build_parser(argv)
     args = parser.parse_args(argv)
     interrupt.reset()
     try:

@@ -197,3 +197,33 @@ def test_a_population_on_a_scenario_without_a_held_request_is_refused(tmp_path, 
     assert rc == 2
     assert "never holds a steering request" in err and err.count("\n") == 1
     assert not (tmp_path / "pop" / "summary.json").exists()
+
+
+def test_help_lists_every_command(capsys):
+    with pytest.raises(SystemExit) as done:
+        cli.main(["--help"])
+    assert done.value.code == 0
+    listing = capsys.readouterr().out
+    for name in cli.COMMAND_MODULES:
+        assert name.replace("_", "-") in listing, name
+
+
+def test_a_misspelt_command_is_one_line_naming_the_choices(capsys):
+    with pytest.raises(SystemExit) as done:
+        cli.main(["rnu", "paper-drift"])
+    assert done.value.code == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "invalid choice: 'rnu'" in err and "'run'" in err
+
+
+def test_a_command_imports_only_its_own_module():
+    # in a fresh interpreter: this one has imported every command by now
+    import subprocess
+
+    code = ("import sys\nfrom drift_testbed import cli\ncli.main(['list'])\n"
+            "print(sorted(m for m in sys.modules if m.startswith('drift_testbed.commands.')"
+            " and m != 'drift_testbed.commands.args'))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.splitlines()[-1] == "['drift_testbed.commands.list']"
