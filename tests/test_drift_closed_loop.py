@@ -1,6 +1,7 @@
 """Paper Sec. IV-B on the MuJoCo plant (nominal parameters), full scenarios.
 
-Each scenario runs once per module (~1-15 s wall each at 5-15x real time).
+Each scenario runs once per module (~1-15 s wall each at 5-15x real time): the module
+runs on one xdist worker, so that its tests share the runs.
 """
 
 import numpy as np
@@ -8,6 +9,8 @@ import pytest
 
 from drift_testbed.runs.drift import run_drift
 from drift_testbed.scenario import load
+
+pytestmark = pytest.mark.xdist_group("drift-closed-loop")
 
 _RUNS = {}
 

@@ -147,8 +147,9 @@ def test_a_second_sigterm_while_writing_stops_and_says_interrupted(tmp_path, cap
 
 
 def start_run(out: Path, duration_s: float = 60.0, *extra: str) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "drift_testbed.cli", *RUN, "--set",
-                             f"duration_s={duration_s}", "--out", str(out), *extra],
+    # no figures: an interrupted run's are tests/test_interrupt.py's
+    return subprocess.Popen([sys.executable, "-m", "drift_testbed.cli", *RUN, "--no-plots",
+                             "--set", f"duration_s={duration_s}", "--out", str(out), *extra],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             env=child_env(), preexec_fn=_default_signals)
 

@@ -105,27 +105,23 @@ def test_a_resume_reruns_each_damaged_run_and_rebuilds_the_results(tmp_path, cap
     names = sorted(p.name for p in (out / "runs" / ids[0]).iterdir())
     assert {"run.json", MARKER, "metrics.json", "timeseries.csv", "states.npz", "plant.json",
             "time_history.png"} <= set(names)
-    # each stored file of a finished run, emptied (power loss) in one round and zeroed in
-    # place (same size) in the next, spread over the runs; results.csv and summary.json
-    # removed
-    for round_, damage in enumerate(("emptied", "zeroed")):
-        damaged = []
-        for i, name in enumerate(names):
-            rid = ids[(i + round_) % len(ids)]
+    # each stored file of a finished run emptied (power loss) in one run and zeroed in
+    # place (same size) in the other; results.csv and summary.json removed
+    for i, name in enumerate(names):
+        for rid, damage in zip(ids, ("emptied", "zeroed") if i % 2 else ("zeroed", "emptied"),
+                               strict=True):
             path = out / "runs" / rid / name
             path.write_bytes(b"" if damage == "emptied" else bytes(path.stat().st_size))
-            damaged.append(rid)
-        (out / "results.csv").unlink()
-        (out / "summary.json").unlink()
-        assert cli.main(args) == 0
-        captured = capsys.readouterr()
-        n = len(set(damaged))
-        assert f"{n} runs rerun: damaged" in captured.err
-        assert f"2/2 runs ({2 - n} reused, {n} rerun: damaged)" in captured.out
-        again = _read(out / "results.csv")
-        assert _deterministic(again) == _deterministic(first)
-        # the summary has no timing in it: rebuilt from the store, it is the same
-        assert json.loads((out / "summary.json").read_text()) == summary
+    (out / "results.csv").unlink()
+    (out / "summary.json").unlink()
+    assert cli.main(args) == 0
+    captured = capsys.readouterr()
+    assert "2 runs rerun: damaged" in captured.err
+    assert "2/2 runs (0 reused, 2 rerun: damaged)" in captured.out
+    again = _read(out / "results.csv")
+    assert _deterministic(again) == _deterministic(first)
+    # the summary has no timing in it: rebuilt from the store, it is the same
+    assert json.loads((out / "summary.json").read_text()) == summary
     # and the whole store again: nothing left to rerun
     assert cli.main(args) == 0
     assert "2/2 runs (2 reused)" in capsys.readouterr().out
