@@ -18,7 +18,6 @@ import math
 
 import casadi as ca
 import numpy as np
-from scipy.optimize import root
 
 from controller.compiled import BufferedFunction, buffered_call
 from controller.errors import ConfigError
@@ -226,6 +225,9 @@ class EquilibriumSolver:
 
     def _newton(self, z0: np.ndarray, sp: np.ndarray) -> np.ndarray | None:
         """A root of the residual from z0 = [r, delta, F_xr], or None."""
+        # imported here: scipy.optimize costs ~0.3 CPU s of a command's start-up, which
+        # a run that never searches for an equilibrium (no activation) should not pay
+        from scipy.optimize import root
 
         def fun(z):
             r, j = self._res(z, sp)

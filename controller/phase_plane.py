@@ -12,7 +12,6 @@ import itertools
 
 import casadi as ca
 import numpy as np
-from scipy.optimize import root
 
 from controller.model import planar_dynamics
 from controller.supervisor import max_steady_yaw_rate
@@ -57,6 +56,11 @@ def phase_portrait(vehicle: VehicleParams | None, speed_mps: float, steer_wheel_
     def fun(z):
         f, j = field(z)
         return np.array(f).ravel(), np.array(j)
+
+    # imported here: scipy.optimize costs ~0.3 CPU s of a command's start-up (this module
+    # is loaded with the figures), which a run whose figures need no equilibria should
+    # not pay
+    from scipy.optimize import root
 
     eqs: list[np.ndarray] = []
     seeds = itertools.product(np.linspace(*beta_range, 9), np.linspace(*r_range, 9))

@@ -17,7 +17,7 @@ import math
 
 import numpy as np
 
-from controller.equilibrium import in_domain
+from controller.equilibrium import EquilibriumSolver, in_domain
 from controller.errors import StateError
 from controller.friction import FrictionEstimatorSettings, make_friction_estimator
 from controller.nmpc import RtiNmpc
@@ -69,10 +69,6 @@ class AssistedDriftController(Controller):
         self.cmds = CommandIntegrator(nmpc_settings, 0.0, 0.0)
         self._anchor_time_s = nmpc_settings.throttle_variation_filter_time_s
         self._anchor = 0.0
-        # imported here: scipy costs half a second, which validating a scenario (which
-        # loads this module through the registry) should not pay
-        from controller.equilibrium import EquilibriumSolver
-
         self._equilibria = _EquilibriumCache(EquilibriumSolver(vehicle, compiled=nmpc_settings.jit))
 
     def step(self, time_s: float, measurement, driver: DriverInput | None) -> ControlOutput:
