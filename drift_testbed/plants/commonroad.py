@@ -49,9 +49,6 @@ import math
 
 import casadi as ca
 import numpy as np
-from vehiclemodels.parameters_vehicle2 import parameters_vehicle2
-from vehiclemodels.utils import tire_model
-from vehiclemodels.vehicle_dynamics_std import vehicle_dynamics_std
 
 from controller.compiled import BufferedFunction
 from controller.errors import ConfigError, StateError
@@ -127,10 +124,23 @@ class CommonRoadPlantParams(SteerByWireParams):
                     "for both axles); use friction_scale")
 
 
+# The package (vehiclemodels, with omegaconf and yaml) is imported when a CommonRoad
+# plant is built, not with this module: the plant registry loads every built-in plant's
+# module, and the package's import is ~0.1 CPU s of every command's start-up.
+@functools.cache
+def _package():
+    """(parameters_vehicle2, tire_model, vehicle_dynamics_std) of vehiclemodels."""
+    from vehiclemodels.parameters_vehicle2 import parameters_vehicle2
+    from vehiclemodels.utils import tire_model
+    from vehiclemodels.vehicle_dynamics_std import vehicle_dynamics_std
+
+    return parameters_vehicle2, tire_model, vehicle_dynamics_std
+
+
 @functools.cache
 def _package_vehicle():
     """The package's vehicle 2 parameters, loaded once (never mutated: see package_params)."""
-    return parameters_vehicle2()
+    return _package()[0]()
 
 
 def _stiffness_terms(p, kx_per_fz: float, ky_per_fz: float) -> tuple[float, ...]:
@@ -231,6 +241,7 @@ def axle_state(x, accel_input: float, p) -> AxleState:
     s_f = 1.0 - p.R_w * om_f / max(u_wf, vmin)
     s_r = 1.0 - p.R_w * om_r / max(u_wr, vmin)
     t = p.tire
+    tire_model = _package()[1]
     out = []
     for s, alpha, fz in ((s_f, alpha_f, fz_f), (s_r, alpha_r, fz_r)):
         fx0 = tire_model.formula_longitudinal(s, 0, fz, t)
@@ -269,6 +280,7 @@ class CommonRoadPlant(Plant):
         self.vehicle = VehicleParams()
         self.motor = MotorParams() if motor is None else motor
         self.timestep_s = self.params.timestep_s
+        self._dynamics = _package()[2]  # vehicle_dynamics_std
         self._friction_step = FrictionStep(self.params)
         # both parameter sets built now: the step itself costs nothing
         self._package_params = [package_params(self.params, self.motor, self.vehicle)]
@@ -385,7 +397,7 @@ class CommonRoadPlant(Plant):
         package clamps the wheel speeds of the list it is given in place: the state gets
         a copy, the stage points (new lists) are handed over as they are. Written out
         with the same operations in the same order as a plain RK4 (tests compare)."""
-        dynamics, drag = vehicle_dynamics_std, self._drag_per_mass
+        dynamics, drag = self._dynamics, self._drag_per_mass
         half, sixth = 0.5 * h, h / 6.0
         k1 = dynamics(list(x), u, p)
         k1[3] -= drag * x[3] * abs(x[3])
