@@ -123,3 +123,41 @@ def test_phase_plane_is_framed_on_the_data(drift_run):
                                       for e in facts["equilibria"]]
         for b, r in pts:
             assert b0 < b < b1 and r0 < r < r1
+
+
+def _clear_of_each_other(fig, title, *artists) -> None:
+    """Drawn, the title is above every artist and every artist is inside the figure."""
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    page = fig.bbox
+    top = title.get_window_extent(renderer)
+    assert top.y1 <= page.y1 and top.x0 >= page.x0 and top.x1 <= page.x1
+    for a in artists:
+        box = a.get_tightbbox(renderer)
+        assert box.y1 <= top.y0, a  # nothing reaches into the title
+        assert page.x0 <= box.x0 and box.x1 <= page.x1 and page.y0 <= box.y0, a
+
+
+def test_figures_keep_their_titles_and_legends_inside(drift_run):
+    """The fixed margins (no tight_layout) leave room for what is drawn: the 12 s run fails
+    its verdict, so the time history's title has the reasons on extra lines; the phase
+    planes' legends below the axes have up to four rows."""
+    import matplotlib.pyplot as plt
+
+    out, metrics, _ = drift_run
+    assert not metrics["verdict"]["passed"]  # the long title
+    sc = load("paper-drift")
+    ts = np.genfromtxt(out / "timeseries.csv", delimiter=",", names=True)
+    rec = _recorder({k: ts[k] for k in ts.dtype.names})
+    fig = plots.time_history(rec, "paper-drift on mujoco:rwd_car", [(4.99, "Fig. 4a")],
+                             metrics)
+    assert fig._suptitle.get_text().count("\n") >= 2
+    _clear_of_each_other(fig, fig._suptitle, *fig.axes, *(ax.get_legend() for ax in fig.axes))
+    plt.close(fig)
+    for instant in plots.phase_plane_instants(rec, sc):
+        portrait, state, trajectory, target, _ = plots.phase_plane_at_instant(
+            rec, instant, sc.vehicle, sc.supervisor.activation_lambda)
+        fig = plots.phase_plane(portrait, state, "a title\non two lines", trajectory, target)
+        (ax,) = fig.axes
+        _clear_of_each_other(fig, fig._suptitle, ax, ax.get_legend())
+        plt.close(fig)

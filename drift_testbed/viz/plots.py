@@ -45,6 +45,9 @@ DPI = 110
 # little room for wider tick labels; every label here is ours, of known length.
 TIME_HISTORY_MARGINS = {"left": 0.075, "right": 0.853, "bottom": 0.048, "top": 0.949,
                         "hspace": 0.105}
+# each further line of the time history's title (a failed verdict's reasons) lowers its
+# top by this much (tight_layout: 0.949 for one line, 0.912 for three)
+TIME_HISTORY_TITLE_LINE = 0.0185
 CONVERGENCE_MARGINS = {"left": 0.105, "right": 0.806, "bottom": 0.052, "top": 0.957,
                        "hspace": 0.13}
 # streamlines per axis ~ 30 x density, cost ~ density^2: 1.0 shows the flow's structure
@@ -162,17 +165,31 @@ def phase_plane_axes(ax, portrait, state=None, trajectory=None, target=None) -> 
               bbox_to_anchor=(0.5, -0.13), ncol=2, frameon=False)
 
 
-def phase_plane_margins(ax) -> dict:
+def phase_plane_margins(ax, title: str) -> dict:
     """The phase plane's margins: its legend sits below the axes in two columns, so the
-    bottom margin grows by a row's height per two entries (what tight_layout chose:
-    0.182 for two rows, 0.206 for three)."""
+    bottom margin grows by a row's height per two entries, and the top comes down by a
+    line's height per line of the title above the axes' own (what tight_layout chose:
+    bottom 0.182 for two rows, 0.206 for three, 0.229 for four; top 0.912 under one line,
+    0.884 under two)."""
     legend = ax.get_legend()
     rows = math.ceil(len(legend.get_texts()) / 2) if legend is not None else 0
-    return {"left": 0.117, "right": 0.98, "bottom": 0.134 + 0.024 * rows, "top": 0.884}
+    lines = title.count("\n") + 1 if title else 0
+    return {"left": 0.117, "right": 0.98, "bottom": 0.134 + 0.024 * rows,
+            "top": 0.94 - 0.028 * lines}
 
 
 def phase_plane_figure(path: Path, portrait, state=None, title: str = "", trajectory=None,
                        target=None) -> None:
+    _save(phase_plane(portrait, state, title, trajectory, target), path)
+
+
+def _save(fig, path: Path) -> None:
+    fig.savefig(path, dpi=DPI)
+    plt.close(fig)
+
+
+def phase_plane(portrait, state=None, title: str = "", trajectory=None, target=None):
+    """phase_plane_figure's figure, laid out, not saved."""
     fig, ax = plt.subplots(figsize=(7.5, 7.2))
     phase_plane_axes(ax, portrait, state, trajectory, target)
     ax.set_title(f"uncontrolled single-track model, V = {portrait.speed_mps:.1f} m/s, "
@@ -180,9 +197,8 @@ def phase_plane_figure(path: Path, portrait, state=None, title: str = "", trajec
                  f"tau = {portrait.throttle_pct:.0f} %", fontsize=9)
     if title:
         fig.suptitle(title, fontsize=10)
-    fig.subplots_adjust(**phase_plane_margins(ax))
-    fig.savefig(path, dpi=DPI)
-    plt.close(fig)
+    fig.subplots_adjust(**phase_plane_margins(ax, title))
+    return fig
 
 
 def time_history_figure(path: Path, rec, title: str, marks=(), metrics=None) -> None:
@@ -190,6 +206,11 @@ def time_history_figure(path: Path, rec, title: str, marks=(), metrics=None) -> 
     marks: (time, label) drawn as vertical lines in every panel (the phase-plane
     instants); metrics: a drift run's metrics.json, whose verdict, scored windows,
     initiation and recovery are drawn (draw_judged)."""
+    _save(time_history(rec, title, marks, metrics), path)
+
+
+def time_history(rec, title: str, marks=(), metrics=None):
+    """time_history_figure's figure, laid out, not saved."""
     t = rec.column("time_s")
     active = rec.column("active")
     fig, axes = plt.subplots(5, 1, figsize=(11, 12), sharex=True)
@@ -230,9 +251,9 @@ def time_history_figure(path: Path, rec, title: str, marks=(), metrics=None) -> 
         axes[-1].set_xlim(t[0], t[-1])
     fig.suptitle(title)
     fig.align_ylabels(axes)
-    fig.subplots_adjust(**TIME_HISTORY_MARGINS)
-    fig.savefig(path, dpi=DPI)
-    plt.close(fig)
+    fig.subplots_adjust(**{**TIME_HISTORY_MARGINS, "top": TIME_HISTORY_MARGINS["top"]
+                           - TIME_HISTORY_TITLE_LINE * title.count("\n")})
+    return fig
 
 
 JUDGED_SHADE = {"color": "0.5", "alpha": 0.13, "lw": 0}
