@@ -52,18 +52,3 @@ def copied_run(cached_run, tmp_path):
         return out
 
     return copy
-
-
-@pytest.fixture(scope="session")
-def dask_scheduler():
-    """The address of a real Dask scheduler with two worker processes on loopback
-    (distributed.LocalCluster), reached as a remote one would be; one per test session
-    (its start is a few CPU seconds), so the tests that use it share an xdist group."""
-    distributed = pytest.importorskip("distributed", reason="needs the [cluster] extra")
-    # dashboard_address=":0": the HTTP server on a free port (None means 8787, which two
-    # clusters started at once, e.g. on two xdist workers, fight over: a warning, an error
-    # here)
-    with distributed.LocalCluster(host="127.0.0.1", processes=True, n_workers=2,
-                                  threads_per_worker=1, dashboard_address=":0",
-                                  scheduler_port=0) as lc:
-        yield lc.scheduler_address

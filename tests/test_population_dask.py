@@ -21,14 +21,20 @@ COMPARED = ["driver", "plant_seed", "reaction_delay_s", "throttle_shift_s",
             "unassisted_termination"]
 
 
+@pytest.fixture
+def cluster():
+    with distributed.LocalCluster(host="127.0.0.1", processes=True, n_workers=2,
+                                  threads_per_worker=1, dashboard_address=":0",
+                                  scheduler_port=0) as lc:
+        yield lc.scheduler_address
+
+
 def _rows(path: Path) -> list[dict]:
     with open(path, newline="") as fh:
         return list(csv.DictReader(fh))
 
 
-@pytest.mark.xdist_group("dask")  # the session's cluster (conftest.dask_scheduler)
-def test_dask_population_matches_local(tmp_path, dask_scheduler):
-    cluster = dask_scheduler
+def test_dask_population_matches_local(tmp_path, cluster):
     assert cli.main(["population", str(SHORT), *ARGS, "--workers", "2",
                      "--out", str(tmp_path / "local")]) == 0
     assert cli.main(["population", str(SHORT), *ARGS, "--scheduler", cluster,

@@ -31,9 +31,18 @@ def _rows(path: Path) -> list[dict]:
         return list(csv.DictReader(fh))
 
 
-@pytest.mark.xdist_group("dask")  # the session's cluster (conftest.dask_scheduler)
-def test_dask_sweep_matches_local_sweep(tmp_path, dask_scheduler, capsys):
-    cluster = dask_scheduler
+@pytest.fixture
+def cluster():
+    # dashboard_address=":0": the HTTP server on a free port (None means 8787, which two
+    # clusters started at once, e.g. on two xdist workers, fight over: a warning, an error
+    # here).
+    with distributed.LocalCluster(host="127.0.0.1", processes=True, n_workers=2,
+                                  threads_per_worker=1, dashboard_address=":0",
+                                  scheduler_port=0) as lc:
+        yield lc.scheduler_address
+
+
+def test_dask_sweep_matches_local_sweep(tmp_path, cluster, capsys):
     assert cluster.startswith("tcp://127.0.0.1:")
     assert cli.main(["sweep", str(SHORT), *SWEEP, "--workers", "2",
                      "--out", str(tmp_path / "local")]) == 0
