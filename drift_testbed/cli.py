@@ -54,14 +54,14 @@ def build_parser(argv: list[str] | None = None) -> OneLineParser:
 
 
 def commands_to_load(argv: list[str] | None) -> list[str]:
-    """The command modules to import: only the one argv names, else all (for --help, and
-    for argparse to list the choices when the name is wrong). Each module imports what its
-    command needs, and all of them together cost ~1.0 CPU s of imports (scipy, MuJoCo,
-    CommonRoad, Rerun, matplotlib's neighbours) where `run` alone costs 0.75, `sweep`
-    0.4 and `list` 0.3: every command started pays it before it does anything."""
+    """The command modules to import: only the one argv starts with, else all (for the
+    top-level --help, `-h run` too, and for argparse to list the choices when the name is
+    wrong). Each module imports what its command needs, and all of them together cost
+    ~1.0 CPU s of imports (scipy, MuJoCo, CommonRoad, Rerun, matplotlib's neighbours)
+    where `run` alone costs 0.75, `sweep` 0.4 and `list` 0.3: every command started pays
+    it before it does anything."""
     args = sys.argv[1:] if argv is None else argv
-    first = next((a for a in args if not a.startswith("-")), None)
-    name = first.replace("-", "_") if first is not None else None
+    name = args[0].replace("-", "_") if args else None
     return [name] if name in COMMAND_MODULES else list(COMMAND_MODULES)
 
 

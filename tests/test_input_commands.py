@@ -199,9 +199,10 @@ def test_a_population_on_a_scenario_without_a_held_request_is_refused(tmp_path, 
     assert not (tmp_path / "pop" / "summary.json").exists()
 
 
-def test_help_lists_every_command(capsys):
+@pytest.mark.parametrize("argv", [["--help"], ["-h", "run"]])
+def test_help_lists_every_command(capsys, argv):
     with pytest.raises(SystemExit) as done:
-        cli.main(["--help"])
+        cli.main(argv)
     assert done.value.code == 0
     listing = capsys.readouterr().out
     for name in cli.COMMAND_MODULES:
