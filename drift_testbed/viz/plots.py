@@ -94,6 +94,10 @@ def convergence_figure(runs, equilibrium: dict, path: Path, steering_ratio: floa
     fig.suptitle("NMPC on the single-track model: convergence to the drift equilibrium")
     fig.align_ylabels(axes)
     fig.subplots_adjust(**CONVERGENCE_MARGINS)
+    _save(fig, path)
+
+
+def _save(fig, path: Path) -> None:
     fig.savefig(path, dpi=DPI)
     plt.close(fig)
 
@@ -181,11 +185,6 @@ def phase_plane_margins(ax, title: str) -> dict:
 def phase_plane_figure(path: Path, portrait, state=None, title: str = "", trajectory=None,
                        target=None) -> None:
     _save(phase_plane(portrait, state, title, trajectory, target), path)
-
-
-def _save(fig, path: Path) -> None:
-    fig.savefig(path, dpi=DPI)
-    plt.close(fig)
 
 
 def phase_plane(portrait, state=None, title: str = "", trajectory=None, target=None):
