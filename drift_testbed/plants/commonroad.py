@@ -46,6 +46,8 @@ import collections
 import dataclasses
 import functools
 import math
+import types
+import typing
 
 import casadi as ca
 import numpy as np
@@ -127,20 +129,26 @@ class CommonRoadPlantParams(SteerByWireParams):
 # The package (vehiclemodels, with omegaconf and yaml) is imported when a CommonRoad
 # plant is built, not with this module: the plant registry loads every built-in plant's
 # module, and the package's import is ~0.1 CPU s of every command's start-up.
+class _Package(typing.NamedTuple):
+    parameters_vehicle2: typing.Callable
+    tire_model: types.ModuleType
+    vehicle_dynamics_std: typing.Callable
+
+
 @functools.cache
-def _package():
-    """(parameters_vehicle2, tire_model, vehicle_dynamics_std) of vehiclemodels."""
+def _package() -> _Package:
+    """What this plant uses of vehiclemodels."""
     from vehiclemodels.parameters_vehicle2 import parameters_vehicle2
     from vehiclemodels.utils import tire_model
     from vehiclemodels.vehicle_dynamics_std import vehicle_dynamics_std
 
-    return parameters_vehicle2, tire_model, vehicle_dynamics_std
+    return _Package(parameters_vehicle2, tire_model, vehicle_dynamics_std)
 
 
 @functools.cache
 def _package_vehicle():
     """The package's vehicle 2 parameters, loaded once (never mutated: see package_params)."""
-    return _package()[0]()
+    return _package().parameters_vehicle2()
 
 
 def _stiffness_terms(p, kx_per_fz: float, ky_per_fz: float) -> tuple[float, ...]:
@@ -241,7 +249,7 @@ def axle_state(x, accel_input: float, p) -> AxleState:
     s_f = 1.0 - p.R_w * om_f / max(u_wf, vmin)
     s_r = 1.0 - p.R_w * om_r / max(u_wr, vmin)
     t = p.tire
-    tire_model = _package()[1]
+    tire_model = _package().tire_model
     out = []
     for s, alpha, fz in ((s_f, alpha_f, fz_f), (s_r, alpha_r, fz_r)):
         fx0 = tire_model.formula_longitudinal(s, 0, fz, t)
@@ -280,7 +288,7 @@ class CommonRoadPlant(Plant):
         self.vehicle = VehicleParams()
         self.motor = MotorParams() if motor is None else motor
         self.timestep_s = self.params.timestep_s
-        self._dynamics = _package()[2]  # vehicle_dynamics_std
+        self._dynamics = _package().vehicle_dynamics_std
         self._friction_step = FrictionStep(self.params)
         # both parameter sets built now: the step itself costs nothing
         self._package_params = [package_params(self.params, self.motor, self.vehicle)]
