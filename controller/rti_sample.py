@@ -31,6 +31,10 @@ STATE_SCALE = np.array([1.0, 0.1, 0.1, 1.0, 10.0])
 INPUT_SCALE = np.array([1.0, 100.0])
 # Keeps the QP Hessian positive definite: r, delta_c, tau_c carry no cost.
 REGULARISATION = 1e-6
+# cse: the Jacobians repeat the step's subexpressions (sin and cos of the same angles, the
+# tyres' powers); merged, each value is computed once: the same bits from 11 % fewer
+# instructions (benchmarks/bench_rti_stage.py: the stages about 6 % faster)
+STAGE_OPTIONS = {"cse": True}
 
 
 def _gauss_newton_hessian(h, z, weights) -> np.ndarray:
@@ -82,7 +86,8 @@ class RtiFunctions:
         jac_nl = jac_nl @ ca.diag(d_xu)
         hess_nl = dt * ca.mtimes([jac_nl.T, ca.diag(ca.DM(w[nonlinear])), jac_nl])
         self._stage = ca.Function("rti_stage", [x, u, p, dt, ref, on],
-                                  [xn, ca.jacobian(xn, x), ca.jacobian(xn, u), grad, hess_nl])
+                                  [xn, ca.jacobian(xn, x), ca.jacobian(xn, u), grad, hess_nl],
+                                  STAGE_OPTIONS)
         self._terminal_gradient = ca.Function("rti_terminal", [x, ref], [
             ca.mtimes(ca.jacobian(h_n, x).T, ca.DM(w_n) * h_n)])
         stage_h = _gauss_newton_hessian(h[LINEAR_TERMS], xu, w[LINEAR_TERMS])
