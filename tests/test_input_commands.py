@@ -228,3 +228,21 @@ def test_a_command_imports_only_its_own_module():
                          timeout=120)
     assert out.returncode == 0, out.stderr
     assert out.stdout.splitlines()[-1] == "['drift_testbed.commands.list']"
+
+
+def test_mujoco_is_imported_only_by_a_run_that_builds_a_mujoco_plant(tmp_path):
+    # a fresh interpreter: a run on the single-track plant lists every plant (the registry
+    # loads the MuJoCo plant's module) but never loads mujoco itself
+    import subprocess
+
+    code = ("import sys\nfrom drift_testbed import cli\n"
+            f"rc = cli.main(['run', 'straight-full-throttle', '--plant', 'single-track', "
+            f"'--set', 'duration_s=0.1', '--no-plots', '--quiet', '--out', {str(tmp_path)!r}])\n"
+            "import drift_testbed.plants.mujoco.plant as plant\n"
+            "print(rc, 'mujoco' in sys.modules)\n"
+            "print(plant.mujoco.mjtWarning.mjWARN_INERTIA == 0, 'mujoco' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=120)
+    assert out.returncode == 0, out.stderr
+    # then the first use loads it, and the plant's modules see the real package
+    assert out.stdout.splitlines()[-2:] == ["0 False", "True True"]

@@ -13,11 +13,11 @@ from __future__ import annotations
 import argparse
 import sys
 
-import mujoco
 import numpy as np
 
 from controller.vehicle import VehicleParams
 from drift_testbed.characterise.tyres import lateral_sweep
+from drift_testbed.plants.mujoco.lazy import mujoco
 from drift_testbed.plants.mujoco.params import MujocoPlantParams
 from drift_testbed.plants.mujoco.plant import MujocoPlant
 from drift_testbed.plants.mujoco.tyre import TyreConstants

@@ -12,7 +12,6 @@ from collections.abc import Iterable
 from pathlib import Path
 
 import casadi
-import mujoco
 import numpy as np
 
 import controller
@@ -20,6 +19,7 @@ import drift_testbed
 from controller.errors import ConfigError
 from controller.validation import short_repr
 from drift_testbed.plants import perturbations
+from drift_testbed.plants.mujoco.lazy import mujoco
 from drift_testbed.resources import models_dir
 
 # --- planning ---------------------------------------------------------------------------

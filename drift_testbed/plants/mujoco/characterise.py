@@ -5,11 +5,11 @@ shares are in drift_testbed.characterise (`drift-testbed plant-check`).
 
 from __future__ import annotations
 
-import mujoco
 import numpy as np
 
 from controller.vehicle import VehicleParams
 from drift_testbed.plants.api import PlanarState
+from drift_testbed.plants.mujoco.lazy import mujoco
 from drift_testbed.plants.mujoco.plant import MujocoPlant
 from drift_testbed.plants.mujoco.variants import CORNERS, FRONT, mass_properties
 

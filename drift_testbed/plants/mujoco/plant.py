@@ -20,10 +20,10 @@ are evaluated before the integration of the last step, i.e. 1 ms old.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 
 import casadi as ca
-import mujoco
 import numpy as np
 
 from controller.compiled import BufferedFunction, CompilerUnavailable
@@ -33,6 +33,7 @@ from drift_testbed.plants.api import PlanarState, Plant, PlantCapabilities, Whee
 from drift_testbed.plants.common import FrictionStep, finite_command
 from drift_testbed.plants.mujoco import stepping as cs
 from drift_testbed.plants.mujoco import wheels as cw
+from drift_testbed.plants.mujoco.lazy import mujoco
 from drift_testbed.plants.mujoco.params import MujocoPlantParams
 from drift_testbed.plants.mujoco.tyre import ContactCounter, TyreSchedule
 from drift_testbed.plants.mujoco.variants import CHASSIS, CORNERS, FRONT, REAR, build_model
@@ -41,11 +42,14 @@ from drift_testbed.plants.sensors import DelayedNoisySensor
 SETTLE_S = 1.0
 # plant steps per compiled call when the delayed sensor needs every step's state
 SNAPSHOT_ROWS = 100
-_WARNING_NAMES = {
-    int(value): name.removeprefix("mjWARN_").lower()
-    for name, value in mujoco.mjtWarning.__members__.items()
-    if name.startswith("mjWARN_")
-}
+
+
+@functools.cache
+def _warning_names() -> dict[int, str]:
+    """{mjtWarning value: short name} (built on first use: mujoco loads lazily)."""
+    return {int(value): name.removeprefix("mjWARN_").lower()
+            for name, value in mujoco.mjtWarning.__members__.items()
+            if name.startswith("mjWARN_")}
 
 
 def yaw_quaternion(yaw: float) -> np.ndarray:
@@ -610,7 +614,7 @@ class MujocoPlant(Plant):
         counts = self._warning_count()
         new = np.nonzero(counts > self._warnings)[0]
         if new.size:
-            names = ", ".join(_WARNING_NAMES.get(int(i), str(i)) for i in new)
+            names = ", ".join(_warning_names().get(int(i), str(i)) for i in new)
             raise StateError(f"MuJoCo warning during {where} at t={d.time:.3f} s: {names}")
         for name in ("qpos", "qvel", "act"):
             if not np.isfinite(getattr(d, name)).all():

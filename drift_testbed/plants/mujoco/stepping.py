@@ -29,10 +29,10 @@ import glob
 import os
 
 import casadi as ca
-import mujoco
 import numpy as np
 
 from controller.compiled import CompiledLibrary
+from drift_testbed.plants.mujoco.lazy import mujoco
 
 # st[] (doubles, read and written by both paths): the plant's actuator state
 ST_STEER_CMD, ST_STEER_RL, ST_THROTTLE, ST_TORQUE, ST_DELAY_HEAD = range(5)

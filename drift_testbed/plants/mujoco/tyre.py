@@ -26,10 +26,10 @@ from __future__ import annotations
 
 import dataclasses
 
-import mujoco
 import numpy as np
 
 from controller.errors import ConfigError
+from drift_testbed.plants.mujoco.lazy import mujoco
 
 CORNER_AXLES = (("fl", "front"), ("fr", "front"), ("rl", "rear"), ("rr", "rear"))
 NUMERICS = ("tyre_k_front", "tyre_k_rear", "tyre_min_speed", "tyre_max_slip")

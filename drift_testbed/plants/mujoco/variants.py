@@ -15,11 +15,11 @@ import functools
 import math
 from pathlib import Path
 
-import mujoco
 import numpy as np
 
 from controller.errors import ConfigError
 from controller.validation import short_repr
+from drift_testbed.plants.mujoco.lazy import mujoco
 from drift_testbed.plants.mujoco.params import MujocoPlantParams
 from drift_testbed.resources import models_dir
 

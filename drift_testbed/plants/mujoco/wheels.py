@@ -17,10 +17,10 @@ from __future__ import annotations
 import ctypes
 import os
 
-import mujoco
 import numpy as np
 
 from controller.compiled import CompiledLibrary
+from drift_testbed.plants.mujoco.lazy import mujoco
 from drift_testbed.plants.mujoco.stepping import PY_ATAN2, _libmujoco
 
 # rows of the output (4 wheels each): WheelData's numeric fields, then in_contact (0/1)
