@@ -191,15 +191,18 @@ def test_outside_controller_is_listed(plugin_env):
 
 
 @pytest.mark.slow
-def test_paper_drift_runs_to_its_end_with_the_outside_controller(plugin_env, tmp_path):
-    out = cli(plugin_env, "run", "paper-drift", "--controller", "toy-lqr", "--no-plots",
-              "--out", str(tmp_path), "--quiet")
+def test_a_drift_runs_to_its_end_with_the_outside_controller(plugin_env, tmp_path):
+    # the 14 s cut of paper-drift (full throttle at 3 s, released at 9-10 s): the whole
+    # activation-hold-handover cycle in a third of paper-drift's 40 s
+    out = cli(plugin_env, "run", str(ROOT / "tests" / "data" / "short-drift.toml"),
+              "--controller", "toy-lqr", "--no-plots", "--out", str(tmp_path), "--quiet")
     assert out.returncode == 0, out.stderr
     assert out.stdout.splitlines()[-1].endswith("states.npz, plant.json")  # no plots
     m = json.loads((tmp_path / "metrics.json").read_text())
     assert m["controller"] == "toy-lqr" and m["termination"] == "completed"
     # the supervisor gave it authority at full throttle and took it back after the release
-    assert m["activated_at_s"] == pytest.approx(5.0) and m["deactivated_at_s"] is not None
+    assert m["activated_at_s"] == pytest.approx(3.0)
+    assert 10.0 < m["deactivated_at_s"] < 14.0
     assert m["nmpc"] is None  # no NMPC, no solver statistics
     assert not list(tmp_path.glob("*.png"))
 
