@@ -22,6 +22,7 @@ import numpy as np
 from controller.compiled import BufferedFunction, buffered_call
 from controller.errors import ConfigError
 from controller.model import NU, NX, planar_dynamics, velocity_form_ode
+from controller.newton import newton_root
 from controller.vehicle import VehicleParams
 
 _RESIDUAL_TOL = 1e-7
@@ -143,7 +144,7 @@ class EquilibriumSolver:
                    z0: np.ndarray | None) -> np.ndarray | None:
         """[r, delta, F_xr] of the equilibrium track() finds from a nearby root z0 (None:
         the full search), without its eigenvalues: a plain Newton on the residual through
-        Function.buffer, ~0.1 ms instead of scipy's ~1-2 ms, for a reference that moves
+        Function.buffer, ~0.1 ms instead of track()'s ~1-2 ms, for a reference that moves
         every few samples. It lands on scipy's root up to rounding (~1e-13 rad/s, measured
         in tests/test_fast_paths.py); where it does not converge, track() decides."""
         if z0 is not None:
@@ -183,7 +184,7 @@ class EquilibriumSolver:
     def _screen(self, guesses: np.ndarray, sp: np.ndarray) -> np.ndarray:
         """Plain Newton from every guess at once (one vectorised residual call per
         iteration), then each distinct near-root once: the end points for the exact
-        solve. Why: 315 separate scipy solves took ~1 s, the stall a controller paid at
+        solve. Why: 315 separate exact solves took ~1 s, the stall a controller paid at
         activation; this is ~20 ms and finds the same roots (tests/test_equilibrium.py)."""
         n = len(guesses)
         if self._res_map is None or self._map_size != n:
@@ -225,21 +226,12 @@ class EquilibriumSolver:
 
     def _newton(self, z0: np.ndarray, sp: np.ndarray) -> np.ndarray | None:
         """A root of the residual from z0 = [r, delta, F_xr], or None."""
-        # imported here: scipy.optimize costs ~0.3 CPU s of a command's start-up, which
-        # a run that never searches for an equilibrium (no activation) should not pay
-        from scipy.optimize import root
 
         def fun(z):
             r, j = self._res(z, sp)
             return np.array(r).ravel(), np.array(j)
 
-        sol = root(fun, z0, jac=True, method="hybr")
-        # the residual decides, not sol.success: at a root with zero components (straight
-        # driving: r = delta = F_xr = 0) hybr can stop on its relative step tolerance
-        # ("xtol too small") with the residual at 1e-323
-        if np.all(np.isfinite(sol.x)) and np.max(np.abs(sol.fun)) <= _RESIDUAL_TOL:
-            return sol.x
-        return None
+        return newton_root(fun, z0, _RESIDUAL_TOL)
 
     def _equilibrium(self, speed, sideslip, z) -> Equilibrium:
         vp = self.vehicle

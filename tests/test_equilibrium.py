@@ -65,8 +65,8 @@ def test_residual_is_zero_for_every_equilibrium(solver):
 
 @pytest.mark.parametrize("v, beta", [(20.0, -0.43), (12.0, 0.6), (20.0, 0.0), (30.0, -0.1)])
 def test_vectorised_screen_finds_what_one_solve_per_guess_finds(solver, v, beta):
-    # the search screens its 315 guesses with one vectorised Newton; measured against a
-    # scipy solve from every guess (the method before) on 96 (V, beta) points: same roots
+    # the search screens its 315 guesses with one vectorised Newton; against an exact solve
+    # from every guess (the method before the screen) the same roots
     vp, sp = solver.vehicle, np.array([v, beta])
     f_lim = vp.friction_coefficient * vp.static_rear_axle_load_n
     each = []

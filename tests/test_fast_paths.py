@@ -299,10 +299,13 @@ def test_the_command_integrator_in_floats_is_its_numpy_formula_bit_for_bit():
 
 
 def test_the_logged_equilibrium_newton_lands_on_scipys_root():
-    """The drift equilibrium's Newton on buffers (the logged yaw_rate_eq_radps) against
-    scipy's root from the same guess, along a reference that moves as the supervisor's
-    ramps do: the same root, r (what is logged) to 1e-12 rad/s (measured: up to 2.2e-13),
+    """The drift equilibrium's Newton on buffers (the logged yaw_rate_eq_radps) and the
+    exact solve of track() against scipy's root (MINPACK's hybrid method, the solver
+    before) from the same guess, along a reference that moves as the supervisor's ramps
+    do: the same root, r (what is logged) to 1e-12 rad/s (measured: up to 2.2e-13),
     delta and F_xr to 1e-11 relative (scipy's own step tolerance leaves ~1e-12)."""
+    from scipy.optimize import root
+
     from controller.equilibrium import EquilibriumSolver, pick_drift
 
     solver = EquilibriumSolver()
@@ -310,11 +313,20 @@ def test_the_logged_equilibrium_newton_lands_on_scipys_root():
     z, speed, sideslip = None, 17.0, -0.30
     rng = np.random.default_rng(2)
     for _ in range(150):
+        guess = np.array([eq.yaw_rate_radps, eq.road_wheel_angle_rad, eq.rear_force_n])
+        sp = np.array([speed, sideslip])
+
+        def fun(w, sp=sp):
+            r, j = solver._res(w, sp)
+            return np.array(r).ravel(), np.array(j)
+
+        want = root(fun, guess, jac=True, method="hybr").x
         z = solver.track_root(speed, sideslip, z)
         eq = solver.track(speed, sideslip, eq)
-        want = np.array([eq.yaw_rate_radps, eq.road_wheel_angle_rad, eq.rear_force_n])
-        assert abs(z[0] - want[0]) <= 1e-12, (z, want)
-        assert np.all(np.abs(z - want) <= 1e-11 * np.maximum(np.abs(want), 1.0)), (z, want)
+        got = np.array([eq.yaw_rate_radps, eq.road_wheel_angle_rad, eq.rear_force_n])
+        for w in (z, got):
+            assert abs(w[0] - want[0]) <= 1e-12, (w, want)
+            assert np.all(np.abs(w - want) <= 1e-11 * np.maximum(np.abs(want), 1.0)), (w, want)
         speed += rng.uniform(-0.06, 0.06)
         sideslip += rng.uniform(-0.006, 0.006)
     assert solver.track_root(17.0, -1.5, None) is None  # no drift equilibrium there

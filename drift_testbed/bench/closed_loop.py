@@ -41,11 +41,6 @@ import tempfile
 import time
 from pathlib import Path
 
-# loaded before any timed run: the equilibrium search imports it on first use
-# (controller.equilibrium), which would bill ~0.3 s of imports to the first plant's
-# "controller Python"
-import scipy.optimize  # noqa: F401
-
 from drift_testbed.plants.api import Plant
 from drift_testbed.runs.drift import run_drift, write_drift_outputs
 from drift_testbed.scenario import load
