@@ -99,7 +99,8 @@ class EquilibriumSolver:
         res = res / ca.DM([1.0, 0.1, 1.0])
         self._res = ca.Function("equilibrium_residual", [z, sp], [res, ca.jacobian(res, z)])
         self._res_map, self._map_size = None, 0
-        self._res_buffered: BufferedFunction | None = None  # track_root's, built on first use
+        # the residual on buffers for the exact solves (track_root, _newton), on first use
+        self._res_buffered: BufferedFunction | None = None
         xi = ca.SX.sym("xi", NX)
         f = velocity_form_ode(xi, ca.DM.zeros(NU), vp)[:3]
         self._jac = ca.Function("open_loop_jacobian", [xi], [ca.jacobian(f, xi[:3])])
@@ -225,11 +226,18 @@ class EquilibriumSolver:
                              compiled=True, interpreted=mapped)
 
     def _newton(self, z0: np.ndarray, sp: np.ndarray) -> np.ndarray | None:
-        """A root of the residual from z0 = [r, delta, F_xr], or None."""
+        """A root of the residual from z0 = [r, delta, F_xr], or None (the residual on
+        buffers: the same numbers as calling it, ~1 us instead of ~30 us a call)."""
+        if self._res_buffered is None:
+            self._res_buffered = BufferedFunction(self._res)
+        f = self._res_buffered
+        (z_in, sp_in), (res, jac) = f.inputs, f.outputs
+        sp_in[:] = sp
 
         def fun(z):
-            r, j = self._res(z, sp)
-            return np.array(r).ravel(), np.array(j)
+            z_in[:] = z
+            f()
+            return res.copy(), jac.reshape(3, 3, order="F").copy()
 
         return newton_root(fun, z0, _RESIDUAL_TOL)
 

@@ -17,8 +17,9 @@ from __future__ import annotations
 
 import numpy as np
 
-# a step is halved while it does not reduce the residual, at most this many times
-_BACKTRACKS = 30
+# a step is halved while it does not reduce the residual, at most this many times (down
+# to 1/4096 of Newton's: a search that has to creep further has lost its way)
+_BACKTRACKS = 12
 
 
 def newton_root(fun, z0, tol: float, max_iterations: int = 50) -> np.ndarray | None:
