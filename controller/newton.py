@@ -1,16 +1,15 @@
-"""A damped Newton iteration for the drift equilibria's three unknowns.
+"""A damped Newton iteration for the drift equilibria's small square systems.
 
-The equilibrium solver's exact solve (controller.equilibrium) used scipy.optimize.root
-(MINPACK's hybrid Powell method). Importing scipy.optimize costs ~0.5 CPU s of every
-process that searches for an equilibrium, which is every drift run (the activation logs
-the equilibrium's yaw rate): a sixth of a short run, paid again by every sweep worker.
-From the starts that solver gives (the screen's near-roots, a nearby equilibrium) a
-Newton step with a backtracking line search reaches the same roots (measured on 184
-screen end points, V 8-30 m/s, beta -0.7..0.5 rad: the same roots found and missed, the
-roots within 3e-13; tests/test_equilibrium.py). The phase portrait (controller.phase_plane)
-keeps hybr: it starts from a coarse grid of seeds, and where the coasting car's field is
-flat (no steering, no throttle, |beta| ~0.95 rad) the two methods stop at different
-points of its near-equilibria, which the figures would show.
+The equilibrium solver's exact solve (controller.equilibrium) and the phase portrait's
+equilibria (controller.phase_plane) used scipy.optimize.root (MINPACK's hybrid Powell
+method). Importing scipy.optimize costs ~0.5 CPU s of every process that searches for an
+equilibrium, which is every drift run (the activation logs the equilibrium's yaw rate)
+and every phase-plane figure: a sixth of a short run, paid again by every sweep worker.
+From the starts those callers give (the screen's near-roots, a nearby equilibrium, the
+portrait's grid of seeds) a Newton step with a backtracking line search reaches the same
+roots: on 184 screen end points (V 8-30 m/s, beta -0.7..0.5 rad) the same roots found
+and missed, within 3e-13 (tests/test_newton.py); on 378 phase portraits the same
+isolated equilibria (the portrait drops non-isolated ones, controller.phase_plane).
 """
 
 from __future__ import annotations
@@ -43,11 +42,11 @@ def newton_root(fun, z0, tol: float, max_iterations: int = 50) -> np.ndarray | N
             step = np.linalg.lstsq(jac, res, rcond=None)[0]
         if not np.all(np.isfinite(step)):
             return None
-        norm = np.linalg.norm(res)
+        norm = _norm(res)
         for _ in range(_BACKTRACKS):
             z_new = z - step
             res_new, jac_new = fun(z_new)
-            if np.all(np.isfinite(res_new)) and np.linalg.norm(res_new) < norm:
+            if _norm(res_new) < norm:
                 break
             step = 0.5 * step
         else:
@@ -65,6 +64,13 @@ def _polished(fun, z, res, jac) -> np.ndarray:
     except np.linalg.LinAlgError:
         return z
     res_new, _ = fun(z_new)
-    if np.all(np.isfinite(res_new)) and np.linalg.norm(res_new) <= np.linalg.norm(res):
-        return z_new
-    return z
+    return z_new if _norm(res_new) <= _norm(res) else z
+
+
+def _norm(res: np.ndarray) -> float:
+    """The residual's 2-norm; inf where it is not finite or overflows (a step that far
+    out is simply not taken)."""
+    if not np.all(np.isfinite(res)):
+        return np.inf
+    with np.errstate(over="ignore"):
+        return float(np.linalg.norm(res))

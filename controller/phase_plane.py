@@ -14,6 +14,7 @@ import casadi as ca
 import numpy as np
 
 from controller.model import planar_dynamics
+from controller.newton import newton_root
 from controller.supervisor import max_steady_yaw_rate
 from controller.vehicle import VehicleParams
 
@@ -57,17 +58,16 @@ def phase_portrait(vehicle: VehicleParams | None, speed_mps: float, steer_wheel_
         f, j = field(z)
         return np.array(f).ravel(), np.array(j)
 
-    # imported here: scipy.optimize costs ~0.3 CPU s of a command's start-up (this module
-    # is loaded with the figures), which a run whose figures need no equilibria should
-    # not pay
-    from scipy.optimize import root
-
     eqs: list[np.ndarray] = []
     seeds = itertools.product(np.linspace(*beta_range, 9), np.linspace(*r_range, 9))
     for g in seeds if equilibria else ():
-        sol = root(fun, np.array(g), jac=True, method="hybr")
-        z = sol.x
-        if not sol.success or np.max(np.abs(sol.fun)) > 1e-8:
+        z = newton_root(fun, g, 1e-8)
+        # a singular Jacobian: not an isolated equilibrium but a point of a region where
+        # the field vanishes (both axles' forces saturated, e.g. the coasting car at
+        # |beta| ~0.95 rad), which any solver stops on somewhere. Measured on 378
+        # portraits (V 8-30 m/s, wheel -4..4 rad, throttle 0-100 %): isolated roots
+        # |det| >= 0.11, these <= 5e-13
+        if z is None or abs(np.linalg.det(fun(z)[1])) < 1e-8:
             continue
         if not (beta_range[0] <= z[0] <= beta_range[1] and r_range[0] <= z[1] <= r_range[1]):
             continue

@@ -57,7 +57,7 @@ def commands_to_load(argv: list[str] | None) -> list[str]:
     """The command modules to import: only the one argv starts with, else all (for the
     top-level --help, `-h run` too, and for argparse to list the choices when the name is
     wrong). Each module imports what its command needs, and all of them together cost
-    ~1.0 CPU s of imports (scipy, MuJoCo, CommonRoad, Rerun, matplotlib's neighbours)
+    ~1.0 CPU s of imports (MuJoCo, CommonRoad, Rerun, matplotlib and its neighbours)
     where `run` alone costs 0.75, `sweep` 0.4 and `list` 0.3: every command started pays
     it before it does anything."""
     args = sys.argv[1:] if argv is None else argv

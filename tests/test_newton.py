@@ -1,4 +1,4 @@
-"""controller.newton: the damped Newton of the equilibrium solver."""
+"""controller.newton: the damped Newton of the equilibrium solver and the phase portrait."""
 
 from __future__ import annotations
 
@@ -8,8 +8,10 @@ import numpy as np
 import pytest
 from scipy.optimize import root
 
+from controller import phase_plane
 from controller.equilibrium import _RESIDUAL_TOL, EquilibriumSolver
 from controller.newton import newton_root
+from controller.vehicle import VehicleParams
 
 
 def _circle_and_line(z):
@@ -77,3 +79,40 @@ def test_the_equilibria_are_scipys_roots(v, beta):
         assert (ours is not None) == ref_ok
         if ref_ok:
             assert np.max(np.abs((ours - ref.x) / [1.0, 1.0, 1e3])) < 1e-11
+
+
+def _isolated_hybr_equilibria(vp, speed, steer, throttle):
+    """The portrait's search done with scipy's hybr (the method before), isolated roots."""
+    field = phase_plane._field_function(vp, speed, steer, throttle)
+
+    def fun(z):
+        f, j = field(z)
+        return np.array(f).ravel(), np.array(j)
+
+    eqs = []
+    for g in itertools.product(np.linspace(-1.0, 1.0, 9), np.linspace(-1.5, 1.5, 9)):
+        sol = root(fun, np.array(g), jac=True, method="hybr")
+        z = sol.x
+        if not sol.success or np.max(np.abs(sol.fun)) > 1e-8:
+            continue
+        if abs(np.linalg.det(fun(z)[1])) < 1e-8 or not (-1 <= z[0] <= 1 and -1.5 <= z[1] <= 1.5):
+            continue
+        if all(np.max(np.abs(z - q)) > 1e-5 for q in eqs):
+            eqs.append(z)
+    return sorted(eqs, key=lambda z: z[0])
+
+
+@pytest.mark.parametrize("speed, steer, throttle", [
+    (20.0, -1.5, 100.0), (17.0, 2.0, 100.0), (15.0, 0.5, 30.0), (25.0, -3.0, 60.0),
+    (20.0, 0.0, 0.0), (10.0, 0.0, 0.0)])
+def test_the_portraits_equilibria_are_scipys_isolated_roots(speed, steer, throttle):
+    # the last two coast with the wheel straight: there the field vanishes on whole
+    # regions (|beta| ~0.95 rad), where hybr stopped on 2-8 points and Newton on ~40;
+    # neither is an equilibrium, and the portrait shows none of them
+    vp = VehicleParams()
+    portrait = phase_plane.phase_portrait(vp, speed, steer, throttle)
+    ours = [[e["sideslip_rad"], e["yaw_rate_radps"]] for e in portrait.equilibria]
+    ref = _isolated_hybr_equilibria(vp, speed, steer, throttle)
+    assert len(ours) == len(ref) >= 1
+    assert np.max(np.abs(np.array(ours) - np.array(ref))) < 1e-9
+    assert all(abs(e["sideslip_rad"]) < 0.9 for e in portrait.equilibria)
