@@ -186,7 +186,7 @@ class EquilibriumSolver:
         """Plain Newton from every guess at once (one vectorised residual call per
         iteration), then each distinct near-root once: the end points for the exact
         solve. Why: 315 separate exact solves took ~1 s, the stall a controller paid at
-        activation; this is ~20 ms and finds the same roots (tests/test_equilibrium.py)."""
+        activation; this is ~14 CPU ms and finds the same roots (tests/test_equilibrium.py)."""
         n = len(guesses)
         if self._res_map is None or self._map_size != n:
             self._res_map, self._map_size = self._screen_function(n), n
@@ -199,8 +199,7 @@ class EquilibriumSolver:
             f()
             r, j = r_out.reshape(3, n, order="F"), j_out.reshape(3, 3 * n, order="F")
             jac = j.reshape(3, n, 3).transpose(1, 0, 2)  # (n, 3, 3)
-            with np.errstate(all="ignore"):  # pinv: a singular Jacobian gives least squares
-                dz = (np.linalg.pinv(jac) @ r.T[:, :, None])[:, :, 0].T
+            dz = newton_steps(jac, r.T).T
             z = z - np.clip(np.nan_to_num(dz, nan=0.0), -step_cap, step_cap)
         z_in[:] = z.ravel(order="F")
         f()
@@ -249,6 +248,26 @@ class EquilibriumSolver:
         eig = np.linalg.eigvals(self.jacobian([speed, sideslip, r, steer_wheel, throttle]))
         eig = tuple(sorted((complex(e) for e in eig), key=lambda e: (e.real, e.imag)))
         return Equilibrium(speed, sideslip, r, delta, steer_wheel, throttle, fxr, eig)
+
+
+def newton_steps(jac: np.ndarray, res: np.ndarray) -> np.ndarray:
+    """The Newton steps J^-1 r of a batch, jac (n, 3, 3) and res (n, 3) -> (n, 3): numpy's
+    batched LU solve, and the least-squares step (pseudo-inverse) for a singular Jacobian.
+    The pseudo-inverse of all of them (their SVDs) made a search 45 CPU ms instead of 14."""
+    with np.errstate(all="ignore"):
+        try:
+            return np.linalg.solve(jac, res[:, :, None])[:, :, 0]
+        except np.linalg.LinAlgError:  # one singular matrix fails the whole batch
+            pass
+        singular = ~np.isfinite(np.linalg.det(jac)) | (np.linalg.det(jac) == 0.0)
+        out = np.empty_like(res)
+        out[singular] = (np.linalg.pinv(jac[singular]) @ res[singular][:, :, None])[:, :, 0]
+        try:
+            out[~singular] = np.linalg.solve(jac[~singular], res[~singular][:, :, None])[:, :, 0]
+        except np.linalg.LinAlgError:  # a pivot that the determinant did not show
+            out[~singular] = (np.linalg.pinv(jac[~singular])
+                              @ res[~singular][:, :, None])[:, :, 0]
+        return out
 
 
 def _root(eq: Equilibrium) -> np.ndarray:

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from controller.compiled import BufferedFunction
-from controller.equilibrium import EquilibriumSolver
+from controller.equilibrium import EquilibriumSolver, newton_steps
 from controller.errors import StateError
 from controller.nmpc import NmpcSettings, RtiNmpc
 from drift_testbed.plants import make_plant
@@ -75,7 +75,7 @@ def test_a_subclass_that_redefines_an_accessor_is_logged_by_it():
 
 def _screen_reference(solver: EquilibriumSolver, guesses: np.ndarray, sp: np.ndarray):
     """EquilibriumSolver._screen as main had it: the map called on numpy arrays (CasADi's
-    conversions) instead of on buffers."""
+    conversions) instead of on buffers (the steps from the same newton_steps)."""
     n = len(guesses)
     res_map = solver._res.map(n)
     z = guesses.T.copy()
@@ -83,8 +83,7 @@ def _screen_reference(solver: EquilibriumSolver, guesses: np.ndarray, sp: np.nda
     for _ in range(40):
         r, j = (np.asarray(v) for v in res_map(z, sp))
         jac = j.reshape(3, n, 3).transpose(1, 0, 2)
-        with np.errstate(all="ignore"):
-            dz = (np.linalg.pinv(jac) @ r.T[:, :, None])[:, :, 0].T
+        dz = newton_steps(jac, r.T).T
         z = z - np.clip(np.nan_to_num(dz, nan=0.0), -step_cap, step_cap)
     r = np.asarray(res_map(z, sp)[0])
     return z, r

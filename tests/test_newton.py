@@ -9,7 +9,7 @@ import pytest
 from scipy.optimize import root
 
 from controller import phase_plane
-from controller.equilibrium import _RESIDUAL_TOL, EquilibriumSolver
+from controller.equilibrium import _RESIDUAL_TOL, EquilibriumSolver, newton_steps
 from controller.newton import newton_root
 from controller.vehicle import VehicleParams
 
@@ -116,3 +116,18 @@ def test_the_portraits_equilibria_are_scipys_isolated_roots(speed, steer, thrott
     assert len(ours) == len(ref) >= 1
     assert np.max(np.abs(np.array(ours) - np.array(ref))) < 1e-9
     assert all(abs(e["sideslip_rad"]) < 0.9 for e in portrait.equilibria)
+
+
+def test_the_screens_batched_steps_are_the_pseudo_inverses():
+    # LU solves where the Jacobian is regular, the least-squares step where it is
+    # singular (the pseudo-inverse did all of them before): the same steps to rounding
+    rng = np.random.default_rng(5)
+    jac = rng.normal(size=(300, 3, 3))
+    jac[7] = [[1.0, 2.0, 3.0], [2.0, 4.0, 6.0], [0.0, 1.0, 1.0]]  # rank 2
+    jac[11] = 0.0
+    res = rng.normal(size=(300, 3))
+    want = (np.linalg.pinv(jac) @ res[:, :, None])[:, :, 0]
+    got = newton_steps(jac, res)
+    assert np.allclose(got, want, rtol=1e-9, atol=1e-9)
+    regular = newton_steps(np.delete(jac, [7, 11], axis=0), np.delete(res, [7, 11], axis=0))
+    assert np.allclose(regular, np.delete(want, [7, 11], axis=0), rtol=1e-9, atol=1e-9)
