@@ -15,6 +15,14 @@ condensing Function followed by DAQP, both generated as C; this time the
 condensing is counted.
 --modes instead compares HPIPM's modes and tolerances on the same QPs: time,
 iterations and |u_0 - u_0 of a converged solve (robust, 1e-10)|.
+The solvers compared get the QP with the constant part of the Gauss-Newton Hessian (the
+per-stage block of the front-slip soft limit, which the RTI adds, is left out), and the
+condensing keeps only that Hessian's diagonal, so the dense solvers' u_0 differs from
+HPIPM's by a few hundredths (max_du0_*). That QP takes HPIPM more interior-point
+iterations than the RTI's own (median 5 against 2 on the shipped settings), so the
+compiled comparison also times HPIPM on the RTI's QP (hpipm_compiled_rti_qp); a dense
+solver would have to be measured on that QP, with the whole Hessian condensed, before it
+could replace HPIPM.
 """
 
 from __future__ import annotations
@@ -145,7 +153,10 @@ def compiled_comparison(nmpc: RtiNmpc, qps: list) -> dict:
     lib = CompiledLibrary([cond, dense], "rti_condensed_daqp")
     c, d = lib.functions["condense"], lib.functions["dense_qp"]
     hp = nmpc.library.functions["rti_qp"] if nmpc.library else None
-    t = {"hpipm_compiled": [], "condensing_compiled": [], "daqp_compiled": []}
+    constant_h = np.asarray(ca.project(f.hessian, f.hessian_sparsity).nonzeros())
+    t = {"hpipm_compiled": [], "condensing_compiled": [], "daqp_compiled": [],
+         "hpipm_compiled_rti_qp": []}
+    iterations = {"hpipm_compiled": [], "hpipm_compiled_rti_qp": []}
     err = []
     for qp in qps:
         data = {"a": np.asarray(ca.DM(qp["a"]).nonzeros()), "rhs": np.array(qp["rhs"]).ravel(),
@@ -165,11 +176,20 @@ def compiled_comparison(nmpc: RtiNmpc, qps: list) -> dict:
         t["condensing_compiled"].append(1e3 * (t1 - t0))
         t["daqp_compiled"].append(1e3 * (t3 - t2))
         if hp:
-            t4 = time.perf_counter()
-            hp()
-            t["hpipm_compiled"].append(1e3 * (time.perf_counter() - t4))
+            # the RTI's own QP (its Hessian with the per-stage block), then the QP the
+            # dense solvers were given (the constant Hessian): its solve is compared
+            hp.inputs["h"][:] = np.asarray(ca.project(ca.DM(qp["h"]), f.hessian_sparsity)
+                                           .nonzeros())
+            for name, h in (("hpipm_compiled_rti_qp", None), ("hpipm_compiled", constant_h)):
+                if h is not None:
+                    hp.inputs["h"][:] = h
+                t4 = time.perf_counter()
+                hp()
+                t[name].append(1e3 * (time.perf_counter() - t4))
+                iterations[name].append(hp.qp_iterations)
             err.append(float(np.abs(d.outputs["du"][:NU] - hp.outputs["dw"][NX:NX + NU]).max()))
     out = {k: {"median_ms": float(np.median(v)), "p99_ms": float(np.percentile(v, 99))}
+           | ({"median_iterations": float(np.median(iterations[k]))} if k in iterations else {})
            for k, v in t.items() if v}
     out["max_du0_daqp_vs_hpipm"] = max(err) if err else None
     return out

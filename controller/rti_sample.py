@@ -178,8 +178,10 @@ class RtiFunctions:
         return sparsity, ca.MX(sparsity, values[src] * ca.DM(factor))
 
     def _build_solver(self, qp_options: dict) -> None:
-        # HPIPM on the sparse stage-wise QP: condensing (CasADi-generated C) + DAQP on the same
-        # QPs took 1.25-1.3x as long in total (benchmarks/bench_rti_qp_solvers.py)
+        # HPIPM on the sparse stage-wise QP: ~0.08 ms, 2 interior-point iterations (median).
+        # Condensing (generated C) + DAQP took about as long, 0.084 ms, but was measured on a
+        # simpler QP (the constant Hessian's diagonal), on which HPIPM needs 5 iterations
+        # (benchmarks/bench_rti_qp_solvers.py, docs/performance.md round 7)
         n = self.n
         opts = {"N": n, "nx": [NX] * (n + 1), "nu": [NU] * n + [0], "ng": [0] * (n + 1),
                 "error_on_fail": False, "hpipm": qp_options}
