@@ -259,7 +259,8 @@ def newton_steps(jac: np.ndarray, res: np.ndarray) -> np.ndarray:
             return np.linalg.solve(jac, res[:, :, None])[:, :, 0]
         except np.linalg.LinAlgError:  # one singular matrix fails the whole batch
             pass
-        singular = ~np.isfinite(np.linalg.det(jac)) | (np.linalg.det(jac) == 0.0)
+        det = np.linalg.det(jac)
+        singular = ~np.isfinite(det) | (det == 0.0)
         out = np.empty_like(res)
         out[singular] = (np.linalg.pinv(jac[singular]) @ res[singular][:, :, None])[:, :, 0]
         try:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import hashlib
+import importlib.metadata
 import json
 import math
 import tomllib
@@ -19,7 +20,6 @@ import drift_testbed
 from controller.errors import ConfigError
 from controller.validation import short_repr
 from drift_testbed.plants import perturbations
-from drift_testbed.plants.mujoco.lazy import mujoco
 from drift_testbed.resources import models_dir
 
 # --- planning ---------------------------------------------------------------------------
@@ -115,7 +115,8 @@ def code_fingerprint() -> str:
     drift_testbed sources), its MJCF models and the versions of the simulators and
     solvers. Part of every run id, so that resuming a sweep after the code, a model or
     a dependency changed recomputes its runs instead of reusing stale results."""
-    h = hashlib.sha1(f"{casadi.__version__} {mujoco.__version__}".encode())
+    # the installed mujoco's version without importing it (its bindings and renderer)
+    h = hashlib.sha1(f"{casadi.__version__} {importlib.metadata.version('mujoco')}".encode())
     roots = [Path(controller.__file__).parent, Path(drift_testbed.__file__).parent,
              models_dir()]
     for root in roots:
