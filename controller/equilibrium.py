@@ -29,11 +29,6 @@ _RESIDUAL_TOL = 1e-7
 _DEDUPE_TOL = 1e-4
 _SCREEN_ITERATIONS = 40
 _SCREEN_TOL = 1e-4
-# track_root's Newton: at most this many steps, done once a step is below _STEP_TOL of
-# [1 rad/s, 1 rad, 1 kN] (quadratic convergence: the next error is ~1e-18 of them)
-_TRACK_ITERATIONS = 10
-_STEP_TOL = 1e-9
-_STEP_SCALE = np.array([1.0, 1.0, 1e3])
 
 
 @dataclasses.dataclass(frozen=True)
@@ -144,43 +139,16 @@ class EquilibriumSolver:
     def track_root(self, speed_mps: float, sideslip_rad: float,
                    z0: np.ndarray | None) -> np.ndarray | None:
         """[r, delta, F_xr] of the equilibrium track() finds from a nearby root z0 (None:
-        the full search), without its eigenvalues: a plain Newton on the residual through
-        Function.buffer, ~0.1 ms instead of track()'s ~1-2 ms, for a reference that moves
-        every few samples. It lands on scipy's root up to rounding (~1e-13 rad/s, measured
-        in tests/test_fast_paths.py); where it does not converge, track() decides."""
+        the full search), without its eigenvalues (~0.4 ms of each of track()'s): the exact
+        solve alone, for a reference that moves every few samples. It lands on scipy's
+        root up to rounding (tests/test_fast_paths.py); where it does not converge, the
+        full search decides."""
         if z0 is not None:
-            z0 = np.asarray(z0, dtype=float)
-            z = self._newton_buffered(z0, speed_mps, sideslip_rad)
-            if z is None:  # track()'s own steps from here on
-                z = self._newton(z0, np.array([speed_mps, sideslip_rad]))
+            z = self._newton(np.asarray(z0, dtype=float), np.array([speed_mps, sideslip_rad]))
             if z is not None:
                 return z
         eq = pick_drift(self.solve(speed_mps, sideslip_rad), sideslip_rad)
         return None if eq is None else _root(eq)
-
-    def _newton_buffered(self, z0: np.ndarray, speed_mps: float,
-                         sideslip_rad: float) -> np.ndarray | None:
-        if self._res_buffered is None:
-            self._res_buffered = BufferedFunction(self._res)
-        f = self._res_buffered
-        (z_in, sp_in), (res, jac) = f.inputs, f.outputs
-        sp_in[0], sp_in[1] = speed_mps, sideslip_rad
-        z = z0.copy()
-        for _ in range(_TRACK_ITERATIONS):
-            z_in[:] = z
-            f()
-            try:
-                dz = np.linalg.solve(jac.reshape(3, 3, order="F"), res)
-            except np.linalg.LinAlgError:
-                return None
-            if not np.all(np.isfinite(dz)):
-                return None
-            z = z - dz
-            if np.max(np.abs(dz) / _STEP_SCALE) < _STEP_TOL:
-                break
-        z_in[:] = z
-        f()
-        return z if np.all(np.isfinite(z)) and np.max(np.abs(res)) <= _RESIDUAL_TOL else None
 
     def _screen(self, guesses: np.ndarray, sp: np.ndarray) -> np.ndarray:
         """Plain Newton from every guess at once (one vectorised residual call per
